@@ -1,0 +1,1 @@
+"""Environments (MuJoCo / MJX). Knows nothing of networks."""

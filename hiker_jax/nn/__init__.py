@@ -1,0 +1,1 @@
+"""Networks only: B-splines, DyT, DyKAN, KAN baselines, MLPs. Knows nothing of RL or MuJoCo."""

@@ -1,0 +1,1 @@
+"""Learning only: PPO, GAE, GAIL, behaviour cloning, normalisation, the jitted training step."""
