@@ -1,0 +1,258 @@
+"""LabEnv: the chemistry lab as a Brax environment, on MJX or C MuJoCo.
+
+    env = LabEnv(subtasks=(1, 3, 5, 7), noise_cm=0.5, backend="mjx")   # skill episodes
+    env = LabEnv(case=7, noise_cm=2.0, backend="mujoco")                # long horizon
+    state = jax.jit(env.reset)(jax.random.PRNGKey(0))
+    state = jax.jit(env.step)(state, jnp.zeros(4))
+
+One env step = one decision at 10 Hz (config.LabTiming). Episode state that must reset
+with the scene (subtask, start position, latches, step counter) lives in
+`state.pipeline_state.episode`, so Brax's AutoResetWrapper (which restores
+pipeline_state and obs) restores it too; `state.info` mirrors it for readers:
+  info["subtask"]     manipulation 1..7 of this episode; long horizon: the first needed
+                      manipulation not yet done (the scene's progress, latched)
+  info["truncation"]  1.0 when the episode ended at its time cap
+  info["rng"]         key for the observation noise of the next step
+  metrics["success"]  1.0 once the episode's goal is met (the step that ends it)
+`done` is 1 at success, at the time cap (with truncation 1), when a skill episode's hand
+leaves 1.5 m around its start, or if the physics state stops being finite.
+"""
+from __future__ import annotations
+
+from typing import Optional, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from brax.envs.base import Env, State
+from flax import struct
+
+from envs.lab import cases as cases_mod
+from envs.lab import observation, tasks
+from envs.lab.config import LabControl, LabThresholds, LabTiming
+from envs.lab.physics import BACKENDS, PhysicsState, make_physics
+from envs.lab.scene import load_scene
+from envs.lab.starts import build_qpos
+
+SUCCESS_BONUS = 1000.0
+# ROMAN's per-step shaping weights (facts file, "Rewards")
+W_APPROACH, W_GRIP, W_OBJECT, W_SUBGOAL, W_RETURN, W_PLANNER = 5e-4, 5e-4, 1e-3, 5e-3, 5e-4, 1e-3
+
+
+@struct.dataclass
+class EpisodeState:
+  """Per-episode task state, all () float32/int32 unless noted."""
+
+  subtask: jax.Array  # int32: skill subtask, or the long-horizon pointer
+  steps: jax.Array  # int32 env steps taken
+  closed: jax.Array  # latched gripper command (1 closed)
+  start: jax.Array  # (3,) gripper start position
+  approach_d0: jax.Array  # initial hand-to-target distance
+  object_d0: jax.Array  # initial object-to-goal distance
+  home_d_at_goal: jax.Array  # hand-to-start distance when the objective was first met
+  reached: jax.Array  # objective met at some step (latched)
+  activated: jax.Array  # button activated (latched)
+  penalized: jax.Array  # insert-from-too-high penalty given
+
+
+@struct.dataclass
+class LabPipelineState:
+  physics: PhysicsState
+  episode: EpisodeState
+
+
+class LabEnv(Env):
+  """See module docstring. Attributes for other code:
+  obs_layout (name -> slice of S), targets (names of the 11 targets of S), timing,
+  control, thresholds, max_steps (episode cap in env steps), control_dt, scene.
+  """
+
+  def __init__(
+      self,
+      subtasks: Optional[Sequence[int]] = (1, 3, 5, 7),
+      noise_cm: float = 0.5,
+      backend: str = "mjx",
+      case: Optional[int] = None,
+      timing: LabTiming = LabTiming(),
+      control: LabControl = LabControl(),
+      thresholds: LabThresholds = LabThresholds(),
+      nthread: Optional[int] = None,
+  ):
+    if backend not in BACKENDS:
+      raise ValueError(f"unknown backend {backend!r}; valid backends: {', '.join(BACKENDS)}")
+    if not isinstance(noise_cm, (int, float)) or not np.isfinite(noise_cm) or noise_cm < 0:
+      raise ValueError(f"noise_cm must be a finite number >= 0 (centimetres), got {noise_cm!r}")
+    if case is not None:
+      if subtasks is not None and tuple(subtasks) != (1, 3, 5, 7):
+        raise ValueError("give either subtasks= (skill episodes) or case= (long horizon), not both")
+      if case not in cases_mod.CASES:
+        raise ValueError(f"case must be one of {cases_mod.CASES}, got {case!r}")
+      subtasks = None
+    else:
+      if subtasks is None:
+        raise ValueError("give subtasks= (a non-empty tuple of 1..7) or case= (1..7)")
+      subtasks = tuple(subtasks)
+      if not subtasks:
+        raise ValueError("subtasks is empty; give one or more of 1..7")
+      bad = [s for s in subtasks if s not in tasks.SUBTASKS]
+      if bad:
+        raise ValueError(f"subtasks {bad} invalid; valid subtasks are 1..7 {tasks.SUBTASKS}")
+      if len(set(subtasks)) != len(subtasks):
+        raise ValueError(f"subtasks {subtasks} has duplicates; give each of 1..7 at most once")
+    self.subtasks = subtasks
+    self.case = case
+    self.noise_cm = float(noise_cm)
+    self.timing, self.control, self.thresholds = timing, control, thresholds
+    self.scene = load_scene(timing, control)
+    self.physics = make_physics(self.scene, backend, nthread=nthread)
+    self._backend = backend
+    self.long_horizon = case is not None
+    self.max_steps = timing.long_steps if self.long_horizon else timing.skill_steps
+    self.control_dt = timing.control_dt
+    self.obs_layout = dict(observation.OBS_LAYOUT)
+    self.targets = observation.TARGETS
+
+  # ------------------------------------------------------------------ Brax interface
+  @property
+  def observation_size(self) -> int:
+    return observation.OBS_SIZE
+
+  @property
+  def action_size(self) -> int:
+    return 4
+
+  @property
+  def backend(self) -> str:
+    return self._backend
+
+  @property
+  def dt(self) -> float:
+    return self.control_dt
+
+  def reset(self, rng: jax.Array) -> State:
+    k_sub, k_scene, k_noise, k_next = jax.random.split(rng, 4)
+    if self.long_horizon:
+      spec = jnp.asarray(cases_mod.CASE_STARTS[self.case - 1])
+      subtask = jnp.int32(8 - self.case)
+    else:
+      subtask = jax.random.choice(k_sub, jnp.asarray(self.subtasks, jnp.int32))
+      spec = jnp.asarray(cases_mod.SUBTASK_STARTS)[subtask - 1]
+    qpos = build_qpos(self.scene, self.thresholds, spec, k_scene)
+    phys = self.physics.init(qpos)
+    f = tasks.facts(self.scene, self.thresholds, phys.view)
+    target = tasks.approach_target(self.scene, f, subtask)
+    obj, goal, _ = tasks.object_and_goal(self.scene, f, subtask)
+    ep = EpisodeState(
+        subtask=subtask,
+        steps=jnp.int32(0),
+        closed=jnp.float32(0.0),
+        start=f.grip,
+        approach_d0=jnp.linalg.norm(target - f.grip),
+        object_d0=jnp.linalg.norm(goal - obj),
+        home_d_at_goal=jnp.float32(1.0),
+        reached=jnp.float32(0.0),
+        activated=jnp.float32(0.0),
+        penalized=jnp.float32(0.0),
+    )
+    if self.long_horizon:
+      ep = ep.replace(subtask=self._advance(ep.subtask, tasks.predicates(self.scene, self.thresholds, f), ep.activated))
+    obs = observation.observe(self.scene, f, ep.closed, ep.activated, ep.start, k_noise, self.noise_cm)
+    zero = jnp.float32(0.0)
+    return State(
+        pipeline_state=LabPipelineState(phys, ep),
+        obs=obs,
+        reward=zero,
+        done=zero,
+        metrics={"success": zero},
+        info={"subtask": ep.subtask, "truncation": zero, "rng": k_next},
+    )
+
+  def step(self, state: State, action: jax.Array) -> State:
+    action = jnp.asarray(action)
+    if action.shape != (4,):
+      raise ValueError(
+          f"action must have shape (4,) (3 accelerations in [-1, 1] + gripper command), got "
+          f"{action.shape}; for a batch wrap step in jax.vmap")
+    s, th, c = self.scene, self.thresholds, self.control
+    ps: LabPipelineState = state.pipeline_state
+    ep = ps.episode
+    grip_cmd = action[3]
+    closed = jnp.where(grip_cmd < c.close_below, 1.0, jnp.where(grip_cmd > c.open_above, 0.0, ep.closed))
+    finger = 1.0 - 2.0 * closed
+    ctrl = jnp.concatenate([jnp.clip(action[:3], -1.0, 1.0), jnp.stack([finger, finger])])
+    phys = self.physics.step(ps.physics, ctrl)
+
+    f = tasks.facts(s, th, phys.view)
+    p = tasks.predicates(s, th, f)
+    activated = jnp.maximum(ep.activated, p["button_pressed"].astype(jnp.float32))
+    d_home = jnp.linalg.norm(f.grip - ep.start)
+    steps = ep.steps + 1
+
+    if self.long_horizon:
+      subtask = self._advance(ep.subtask, p, activated)
+      success = p["vial_in_rack"] & p["rack_near_conveyor"] & (activated > 0) & (d_home <= th.long_return_radius)
+      reward = W_PLANNER * jnp.sum(tasks.progress_terms(p, f, activated))
+      ep = ep.replace(subtask=subtask)
+      left = jnp.bool_(False)
+    else:
+      subtask = ep.subtask
+      obj_now = tasks.objectives(p, activated)[subtask - 1]
+      first = obj_now & (ep.reached == 0)
+      reached = jnp.maximum(ep.reached, obj_now.astype(jnp.float32))
+      home_d_at_goal = jnp.where(first, jnp.maximum(d_home, th.return_radius), ep.home_d_at_goal)
+      success = obj_now & (reached > 0) & (d_home <= th.return_radius)
+      target = tasks.approach_target(s, f, subtask)
+      obj, goal, has_obj = tasks.object_and_goal(s, f, subtask)
+      progress = jnp.stack([f.drawer_frac, jnp.float32(0), f.door_frac])[jnp.minimum(subtask - 1, 2)]
+      subgoal = jnp.where((subtask == 1) | (subtask == 3), jnp.clip(progress, 0, 1), obj_now.astype(jnp.float32))
+      # Pick & Insert: releasing the vial above a hole from too high (one-off)
+      released = (ep.closed > 0) & (closed == 0)
+      over_hole = jnp.any(jnp.all(jnp.abs(f.vial_bottom[None, :2] - f.holes_xy) <= 0.02, axis=-1))
+      too_high = (f.vial_bottom[2] - (f.rack[2] + s.rack_base_half_z)) > th.insert_too_high
+      penalty = (subtask == 5) & released & over_hole & too_high & (ep.penalized == 0)
+      reward = (
+          W_APPROACH * (1.0 - reached) * tasks.normalised_closeness(jnp.linalg.norm(target - f.grip), ep.approach_d0)
+          + W_GRIP * closed * jnp.sum(f.finger_force)
+          + W_OBJECT * has_obj * tasks.normalised_closeness(jnp.linalg.norm(goal - obj), ep.object_d0)
+          + W_SUBGOAL * subgoal
+          + W_RETURN * reached * tasks.normalised_closeness(d_home, home_d_at_goal)
+          - th.insert_penalty * penalty
+      )
+      ep = ep.replace(reached=reached, home_d_at_goal=home_d_at_goal,
+                      penalized=jnp.maximum(ep.penalized, penalty.astype(jnp.float32)))
+      left = d_home > th.leave_radius
+
+    finite = jnp.all(jnp.isfinite(phys.view.qpos)) & jnp.all(jnp.isfinite(phys.view.qvel))
+    capped = steps >= self.max_steps
+    terminal = success | left | ~finite
+    done = terminal | capped
+    reward = jnp.where(finite, reward, 0.0) + SUCCESS_BONUS * success
+    ep = ep.replace(steps=steps, closed=closed, activated=activated)
+
+    k_noise, k_next = jax.random.split(state.info["rng"])
+    obs = observation.observe(s, f, closed, activated, ep.start, k_noise, self.noise_cm)
+    obs = jnp.where(finite, obs, 0.0)
+    info = dict(state.info)
+    info.update(subtask=ep.subtask, truncation=(capped & ~terminal).astype(jnp.float32), rng=k_next)
+    metrics = dict(state.metrics)
+    metrics.update(success=success.astype(jnp.float32))
+    return state.replace(
+        pipeline_state=LabPipelineState(phys, ep), obs=obs, reward=reward.astype(jnp.float32),
+        done=done.astype(jnp.float32), metrics=metrics, info=info,
+    )
+
+  # ------------------------------------------------------------------ helpers
+  def _advance(self, pointer, p, activated):
+    """Long horizon: move the pointer past every manipulation that is done, in order."""
+    done = tasks.chain_done(p, activated)
+    for k in range(1, 8):
+      pointer = jnp.where((pointer == k) & done[k - 1] & (k < 7), k + 1, pointer)
+    return pointer.astype(jnp.int32)
+
+  def facts(self, state: State) -> tasks.Facts:
+    """True (noise-free) scene quantities of an unbatched state, for experts and tests."""
+    return tasks.facts(self.scene, self.thresholds, state.pipeline_state.physics.view)
+
+  def predicates(self, state: State) -> dict:
+    """Scene predicates of an unbatched state (see tasks.predicates)."""
+    return tasks.predicates(self.scene, self.thresholds, self.facts(state))
