@@ -5,7 +5,7 @@ with the control held) and return a `PhysicsView`: qpos, qvel and sensordata in 
 the only physics quantities the task code reads.
 
 * `MjxPhysics`: mjx.put_model / mjx.step in a lax.scan; the raw state is an mjx.Data.
-  Sensors are computed only in the last physics step of each env step (disabled before).
+  Physics steps run with sensors disabled; sensors are evaluated once per env step.
 * `MujocoPhysics`: C MuJoCo through jax.pure_callback into mujoco.rollout (a persistent
   thread pool, one MjData per thread made once). A vmapped batch reaches ONE callback
   (vmap_method="broadcast_all"). The raw state is MuJoCo's full physics state in
@@ -66,21 +66,31 @@ class MjxPhysics:
     self.substeps = scene.substeps
 
   def init(self, qpos: jax.Array) -> PhysicsState:
-    """qpos (nq,) float32 -> state at rest with forward kinematics and sensors computed."""
+    """qpos (nq,) float32 -> state at rest: kinematics and position sensors computed.
+
+    Start states put nothing in the fingers, so the touch sensors are 0 (as C MuJoCo's
+    mj_forward gives); running only kinematics keeps a second full MJX step out of the
+    compiled program.
+    """
     d = mjx.make_data(self.model)
     d = d.replace(qpos=qpos.astype(jnp.float32))
-    d = mjx.forward(self.model, d)
+    d = mjx.kinematics(self.model, d)
+    d = mjx.sensor_pos(self.model, d)
     return PhysicsState(raw=d, view=PhysicsView(d.qpos, d.qvel, d.sensordata))
 
   def step(self, state: PhysicsState, ctrl: jax.Array) -> PhysicsState:
-    """Holds ctrl (nu,) for `substeps` physics steps."""
+    """Holds ctrl (nu,) for `substeps` physics steps; sensors from the last one's forward."""
     d = state.raw.replace(ctrl=ctrl.astype(jnp.float32))
 
     def body(d, _):
       return mjx.step(self.model_no_sensors, d), None
 
-    d, _ = jax.lax.scan(body, d, None, length=self.substeps - 1)
-    d = mjx.step(self.model, d)
+    d, _ = jax.lax.scan(body, d, None, length=self.substeps)
+    # d still holds the last step's pre-integration kinematics and constraint forces, which
+    # is exactly where C MuJoCo's mj_step evaluates its sensors.
+    d = mjx.sensor_pos(self.model, d)
+    d = mjx.sensor_vel(self.model, d)
+    d = mjx.sensor_acc(self.model, d)
     return PhysicsState(raw=d, view=PhysicsView(d.qpos, d.qvel, d.sensordata))
 
 
