@@ -1,0 +1,263 @@
+"""Training configurations: one typed, frozen dataclass instance per `--config` name.
+
+Names: `skill1` and `skill2` are HIKER's skill models (DyKAN actor and critics, grid step
+0.1) on the two chains; `<chain>_<variant>` are the paper's Fig. 4 ablations and
+baselines for each chain (`python train.py --list`). ROMAN's ML-Agents hyperparameters
+(facts file, "Training set-up") are the defaults; the batch shape is ROMAN's too on an
+accelerator: 1024 worlds x 10 steps = its buffer of 10240 decisions, split into 10
+minibatches of its batch size 1024, 3 epochs.
+"""
+from __future__ import annotations
+
+import dataclasses
+import types
+import typing
+from typing import Optional
+
+# HIKER's dual chain (section IV-A).
+CHAINS: dict[str, tuple[int, ...]] = {"skill1": (1, 3, 5, 7), "skill2": (2, 4, 6)}
+DEFAULT_DEMOS = {"skill1": "envs/lab/data/chain1.npz", "skill2": "envs/lab/data/chain2.npz"}
+DEMOS_COMMAND = "python -m envs.lab.demos --subtasks {subtasks} --episodes 20 --noise 0.5 --out {path}"
+
+HIKER_HIDDEN = (16, 16, 16)  # paper V-A: three 16-wide DyKAN hidden layers
+ROMAN_HIDDEN = (256, 256, 256)  # paper V-A / ROMAN: three 256-wide hidden layers
+BACKENDS = ("auto", "mjx", "mujoco")
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    name: str
+    # --- task -------------------------------------------------------------------------
+    subtasks: tuple[int, ...] = (1, 3, 5, 7)
+    noise_cm: float = 0.5
+    backend: str = "auto"  # auto: "mjx" on an accelerator, "mujoco" (C MuJoCo) on CPU
+    demos: str = DEFAULT_DEMOS["skill1"]
+    # --- networks (names from hiker_jax.nn.registry.NAMES) -----------------------------
+    actor_network: str = "dykan"
+    critic_network: str = "dykan"
+    hidden: tuple[int, ...] = HIKER_HIDDEN
+    grid_step: Optional[float] = 0.1  # DyKAN / KAN grid spacing lambda
+    max_basis: Optional[int] = None  # None: the registry's default
+    rank: Optional[int] = None  # None: the registry's default
+    init_log_std: float = -1.0986  # log(1/3): ML-Agents' std 1 on actions it divides by 3
+    # --- PPO (ROMAN / ML-Agents) -------------------------------------------------------
+    num_envs: Optional[int] = None  # None: 1024 on an accelerator, cpu_num_envs on CPU
+    cpu_num_envs: int = 8
+    unroll_length: int = 10
+    num_minibatches: int = 10
+    num_epochs: int = 3
+    total_env_steps: int = 16_000_000  # ROMAN trained each skill for 16 M to 320 M steps
+    learning_rate: float = 3e-4
+    max_grad_norm: float = 0.5
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_epsilon: float = 0.2
+    value_clip: bool = False  # True: clip value updates to +-clip_epsilon (PPO2 style)
+    entropy_cost: float = 5e-3
+    value_cost: float = 0.5
+    normalize_advantage: bool = True
+    normalize_observations: bool = True
+    # --- reward: r = extrinsic_strength * r_e + gail_strength * r_i --------------------
+    extrinsic_strength: float = 0.1
+    gail_strength: float = 1.0
+    gail_hidden: tuple[int, ...] = (128, 128)  # ML-Agents: encoding_size 128, 2 layers
+    gail_learning_rate: float = 3e-4
+    gail_gradient_penalty: float = 10.0  # ML-Agents' GAIL gradient-penalty weight
+    # --- behaviour cloning -------------------------------------------------------------
+    bc_strength: float = 0.5
+    bc_steps: int = 800_000
+    # --- run ---------------------------------------------------------------------------
+    seed: int = 0
+    log_every_iterations: int = 10
+    checkpoint_every_iterations: int = 200
+    keep_checkpoints: int = 3
+
+    @property
+    def chain(self) -> str:
+        return self.name.split("_", 1)[0]
+
+    @property
+    def dual_chain(self) -> bool:
+        return self.chain in CHAINS
+
+    def resolved_num_envs(self, on_accelerator: bool) -> int:
+        if self.num_envs is not None:
+            return self.num_envs
+        return 1024 if on_accelerator else self.cpu_num_envs
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+class ConfigError(ValueError):
+    """Bad config name, key or value; the message is one line that lists what is valid."""
+
+
+# ------------------------------------------------------------------------------------
+# The named configs.
+
+def _variant(chain: str, **fields) -> TrainConfig:
+    subtasks = CHAINS[chain]
+    return TrainConfig(subtasks=subtasks, demos=DEFAULT_DEMOS[chain], **fields)
+
+
+def _fig4_variants(chain: str) -> dict[str, TrainConfig]:
+    mlp = dict(hidden=ROMAN_HIDDEN, grid_step=None)
+    variants = {
+        "dykan_0.2": dict(actor_network="dykan", critic_network="dykan", grid_step=0.2),
+        "dykan_0.1": dict(actor_network="dykan", critic_network="dykan", grid_step=0.1),
+        "dykan_0.05": dict(actor_network="dykan", critic_network="dykan", grid_step=0.05),
+        "dykan_no_dyt": dict(actor_network="dykan_no_dyt", critic_network="dykan_no_dyt"),
+        "kan_frozen": dict(actor_network="kan_frozen", critic_network="kan_frozen"),
+        "kan_qr": dict(actor_network="kan_qr", critic_network="kan_qr"),
+        "kan_qr_pivot": dict(actor_network="kan_qr_pivot", critic_network="kan_qr_pivot"),
+        "kan_qr_trainbase": dict(actor_network="kan_qr_trainbase", critic_network="kan_qr_trainbase"),
+        "mlp": dict(actor_network="mlp", critic_network="mlp", **mlp),
+        # GTHSL-like: MLP actor without task id, one critic head per subtask.
+        "multi_critic": dict(actor_network="mlp", critic_network="multi_critic", **mlp),
+        "mlp_dyt": dict(actor_network="mlp_dyt", critic_network="mlp_dyt", **mlp),
+    }
+    return {f"{chain}_{v}": _variant(chain, name=f"{chain}_{v}", **f) for v, f in variants.items()}
+
+
+def _all_configs() -> dict[str, TrainConfig]:
+    configs = {}
+    for chain in CHAINS:
+        configs[chain] = _variant(chain, name=chain, actor_network="dykan", critic_network="dykan")
+        configs.update(_fig4_variants(chain))
+    return configs
+
+
+CONFIGS: dict[str, TrainConfig] = _all_configs()
+
+
+def names() -> tuple[str, ...]:
+    return tuple(CONFIGS)
+
+
+def get(name: str) -> TrainConfig:
+    if name not in CONFIGS:
+        raise ConfigError(f"unknown config {name!r}; valid: {', '.join(CONFIGS)}")
+    return CONFIGS[name]
+
+
+# ------------------------------------------------------------------------------------
+# Overrides: --set key=value, parsed by the field's declared type.
+
+def _field_types() -> dict[str, object]:
+    return typing.get_type_hints(TrainConfig)
+
+
+def _describe(tp) -> str:
+    origin = typing.get_origin(tp)
+    if origin is tuple:
+        return f"tuple of {typing.get_args(tp)[0].__name__} (e.g. 16,16,16)"
+    if origin in (typing.Union, types.UnionType):
+        inner = [a for a in typing.get_args(tp) if a is not type(None)][0]
+        return f"{_describe(inner)} or none"
+    return tp.__name__
+
+
+def _parse_scalar(text: str, tp):
+    if tp is bool:
+        lowered = text.strip().lower()
+        if lowered in ("true", "1", "yes", "on"):
+            return True
+        if lowered in ("false", "0", "no", "off"):
+            return False
+        raise ValueError
+    if tp is int:
+        return int(text.replace("_", ""))
+    if tp is float:
+        return float(text)
+    if tp is str:
+        return text
+    raise ValueError
+
+
+def parse_value(key: str, text: str):
+    types_ = _field_types()
+    if key not in types_ or key == "name":
+        valid = ", ".join(k for k in types_ if k != "name")
+        raise ConfigError(f"unknown config key {key!r}; valid keys: {valid}")
+    tp = types_[key]
+    try:
+        origin = typing.get_origin(tp)
+        if origin in (typing.Union, types.UnionType):
+            if text.strip().lower() in ("none", "null", ""):
+                return None
+            tp = [a for a in typing.get_args(tp) if a is not type(None)][0]
+            origin = typing.get_origin(tp)
+        if origin is tuple:
+            element = typing.get_args(tp)[0]
+            parts = [p for p in text.strip().strip("()[]").split(",") if p.strip()]
+            return tuple(_parse_scalar(p.strip(), element) for p in parts)
+        return _parse_scalar(text, tp)
+    except ValueError:
+        raise ConfigError(
+            f"malformed value {text!r} for {key}: expected {_describe(types_[key])}"
+        ) from None
+
+
+def parse_override(assignment: str) -> tuple[str, object]:
+    if "=" not in assignment:
+        raise ConfigError(f"malformed override {assignment!r}: expected key=value")
+    key, text = assignment.split("=", 1)
+    key = key.strip()
+    return key, parse_value(key, text)
+
+
+def with_overrides(config: TrainConfig, overrides: dict) -> TrainConfig:
+    config = dataclasses.replace(config, **overrides)
+    validate(config)
+    return config
+
+
+def validate(config: TrainConfig) -> None:
+    """Raise ConfigError (one line, listing what is valid) for an inconsistent config."""
+    from hiker_jax.nn import registry  # networks are optional for parsing, needed here
+
+    if config.dual_chain and tuple(sorted(config.subtasks)) not in CHAINS.values():
+        valid = " or ".join(str(set(c)) for c in CHAINS.values())
+        raise ConfigError(
+            f"subtasks={set(config.subtasks)} is not a chain of {config.name}; valid: {valid}"
+        )
+    if any(s not in range(1, 8) for s in config.subtasks) or not config.subtasks:
+        raise ConfigError(f"subtasks={config.subtasks}: each must be in 1..7")
+    for key in ("actor_network", "critic_network"):
+        if getattr(config, key) not in registry.NAMES:
+            raise ConfigError(
+                f"{key}={getattr(config, key)!r} is unknown; valid: {', '.join(registry.NAMES)}"
+            )
+    if config.backend not in BACKENDS:
+        raise ConfigError(f"backend={config.backend!r}; valid: {', '.join(BACKENDS)}")
+    positive = ("cpu_num_envs", "unroll_length", "num_minibatches", "num_epochs",
+                "total_env_steps", "log_every_iterations", "checkpoint_every_iterations",
+                "keep_checkpoints")
+    for key in positive:
+        if getattr(config, key) <= 0:
+            raise ConfigError(f"{key}={getattr(config, key)} must be a positive integer")
+    if config.num_envs is not None and config.num_envs <= 0:
+        raise ConfigError(f"num_envs={config.num_envs} must be a positive integer or none")
+    if not config.hidden or any(h <= 0 for h in config.hidden):
+        raise ConfigError(f"hidden={config.hidden} must be positive widths, e.g. 16,16,16")
+    for key in ("learning_rate", "gail_learning_rate", "clip_epsilon"):
+        if not getattr(config, key) > 0:
+            raise ConfigError(f"{key}={getattr(config, key)} must be > 0")
+    for key in ("gamma", "gae_lambda"):
+        if not 0.0 <= getattr(config, key) <= 1.0:
+            raise ConfigError(f"{key}={getattr(config, key)} must be in [0, 1]")
+
+
+def check_batch(config: TrainConfig, num_envs: int, num_devices: int) -> None:
+    """The rollout batch must split into minibatches, and the worlds across devices."""
+    batch = num_envs * config.unroll_length
+    if batch % config.num_minibatches:
+        raise ConfigError(
+            f"num_envs x unroll_length = {num_envs} x {config.unroll_length} = {batch} does not "
+            f"split into num_minibatches={config.num_minibatches}; choose a divisor of {batch}"
+        )
+    if num_envs % num_devices:
+        raise ConfigError(
+            f"num_envs={num_envs} does not split across {num_devices} devices; use a multiple of {num_devices}"
+        )

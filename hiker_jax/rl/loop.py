@@ -1,0 +1,221 @@
+"""The Python training loop: builds everything, then only calls the jitted iteration,
+logs, checkpoints and stops on a non-finite loss.
+
+    from hiker_jax import configs
+    from hiker_jax.rl.loop import train
+    result = train(configs.get("skill1"), "runs/skill1")
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import typing
+from typing import Optional
+
+import jax
+import numpy as np
+
+from hiker_jax import checkpoint, configs
+from hiker_jax.logging import RunLogger
+from hiker_jax.rl import actor_critic, parallel
+from hiker_jax.rl.bc import Demonstrations
+from hiker_jax.rl.trainer import TrainState, make_trainer
+
+SUBTASK_NAMES = {1: "pull", 2: "pick_drop", 3: "rotate_open", 4: "pick_place",
+                 5: "pick_insert", 6: "push", 7: "button"}
+
+
+# A non-finite value in any of these stops the run (the parameters would be NaN next).
+LOSSES = ("loss", "bc_loss", "disc_bce")
+
+
+class TrainingDiverged(RuntimeError):
+    """The loss became NaN or inf; the run stopped and kept its last good checkpoint."""
+
+
+@dataclasses.dataclass
+class TrainResult:
+    state: TrainState
+    history: list[dict]  # one dict of logged scalars per log interval
+    run_dir: str
+
+
+def on_accelerator() -> bool:
+    return jax.default_backend() != "cpu"
+
+
+def resolve_platform(config: configs.TrainConfig, say=print) -> configs.TrainConfig:
+    """Fill backend="auto" and num_envs=None for this machine (and say so on CPU)."""
+    accel = on_accelerator()
+    backend = config.backend if config.backend != "auto" else ("mjx" if accel else "mujoco")
+    num_envs = config.resolved_num_envs(accel)
+    if not accel and (config.backend == "auto" or config.num_envs is None):
+        say(f"No accelerator: using backend={backend!r} with {num_envs} worlds "
+            f"(slow; --set backend=... num_envs=... to change).")
+    return dataclasses.replace(config, backend=backend, num_envs=num_envs)
+
+
+def make_lab_env(config: configs.TrainConfig):
+    from envs.lab import LabEnv
+
+    return LabEnv(subtasks=tuple(config.subtasks), noise_cm=config.noise_cm, backend=config.backend)
+
+
+def load_lab_demos(config: configs.TrainConfig) -> Demonstrations:
+    path = config.demos
+    if not os.path.exists(path):
+        command = configs.DEMOS_COMMAND.format(
+            subtasks=" ".join(map(str, config.subtasks)), path=path
+        )
+        raise FileNotFoundError(f"demonstration file {path} not found; make it with: {command}")
+    from envs.lab import demos as lab_demos
+
+    data = lab_demos.load(path)
+    get = (lambda k: data[k]) if isinstance(data, dict) else (lambda k: getattr(data, k))
+    return Demonstrations(
+        obs=np.asarray(get("obs"), np.float32),
+        actions=np.asarray(get("actions"), np.float32),
+        subtask=np.asarray(get("subtask"), np.int32),
+        episode_start=np.asarray(get("episode_start"), bool),
+    )
+
+
+def save_config(config: configs.TrainConfig, run_dir: str) -> None:
+    if jax.process_index() == 0:
+        with open(os.path.join(run_dir, "config.json"), "w") as f:
+            json.dump(config.to_dict(), f, indent=2)
+
+
+def load_config(run_dir: str) -> configs.TrainConfig:
+    path = os.path.join(run_dir, "config.json")
+    if not os.path.exists(path):
+        raise configs.ConfigError(f"--resume {run_dir}: no config.json there (not a run directory)")
+    with open(path) as f:
+        raw = json.load(f)
+    hints = typing.get_type_hints(configs.TrainConfig)
+    fields = {}
+    for key, value in raw.items():
+        if key not in hints:
+            raise configs.ConfigError(f"{path}: unknown key {key!r}")
+        fields[key] = tuple(value) if isinstance(value, list) else value
+    del hints
+    return configs.TrainConfig(**fields)
+
+
+def _scalars(config, history_sums: dict, count: int) -> dict[str, float]:
+    """Aggregate per-iteration metrics over a log interval into named scalars."""
+    out = {}
+    episodes = history_sums.pop("episodes")
+    returns = history_sums.pop("episode_return_sum")
+    successes = history_sums.pop("success_sum")
+    for i, s in enumerate(config.subtasks):
+        if episodes[i] > 0:
+            name = f"{s}_{SUBTASK_NAMES[s]}"
+            out[f"reward/{name}"] = float(returns[i] / episodes[i])
+            out[f"success/{name}"] = float(successes[i] / episodes[i])
+            out[f"episodes/{name}"] = float(episodes[i])
+    if episodes.sum() > 0:
+        out["reward/mean"] = float(returns.sum() / episodes.sum())
+        out["success/mean"] = float(successes.sum() / episodes.sum())
+    for key, value in history_sums.items():
+        out[key] = float(value / count)
+    return out
+
+
+def train(
+    config: configs.TrainConfig,
+    run_dir: str,
+    *,
+    env=None,
+    demos: Optional[Demonstrations] = None,
+    agent=None,
+    resume: bool = False,
+    stop_after_iterations: Optional[int] = None,
+    progress: bool = True,
+    say=print,
+) -> TrainResult:
+    """Train `config` into run_dir (config.json, checkpoints/, metrics.csv, tensorboard/,
+    reward_curves.png). env/demos/agent default to the lab, its demonstration file and
+    the registry networks. resume: continue from run_dir's latest checkpoint.
+    stop_after_iterations: stop (with a checkpoint) after that many iterations in total,
+    as an interrupted run would. Raises TrainingDiverged on a non-finite loss."""
+    os.makedirs(run_dir, exist_ok=True)
+    configs.validate(config)
+    if config.backend == "auto" or config.num_envs is None:
+        config = resolve_platform(config, say)
+    uses_demos = config.bc_strength > 0 or config.gail_strength > 0
+    if env is None:
+        env = make_lab_env(config)
+    if demos is None and uses_demos:
+        demos = load_lab_demos(config)
+    if demos is not None:
+        demos.check_compatible(env.observation_size, env.action_size, config.subtasks)
+    mesh = parallel.make_mesh()
+    configs.check_batch(config, config.num_envs, mesh.size)
+    per_iteration = config.num_envs * config.unroll_length
+    total_iterations = math.ceil(config.total_env_steps / per_iteration)
+    if agent is None:
+        agent = actor_critic.build(config, env.observation_size, env.action_size, total_iterations)
+
+    trainer = make_trainer(config, env, agent, config.num_envs, use_demos=demos is not None)
+    init, iteration, state_sh = parallel.compile_trainer(trainer, mesh)
+    demos_device = parallel.put_replicated(demos.as_jax(), mesh) if demos is not None else None
+
+    say(f"config {config.name}:\n" + json.dumps(config.to_dict(), indent=2))
+    save_config(config, run_dir)
+    ckpt = checkpoint.Checkpointer(run_dir, keep=config.keep_checkpoints)
+    if not resume and ckpt.latest_step() is not None:
+        ckpt.close()
+        raise FileExistsError(
+            f"{run_dir} already holds checkpoints (latest: {ckpt.latest_step()}); "
+            f"continue it with --resume {run_dir} or choose another --out"
+        )
+    if resume:
+        abstract = checkpoint.abstract_like(jax.eval_shape(trainer.init, jax.random.PRNGKey(0)), state_sh)
+        state = ckpt.restore(abstract)
+        say(f"resumed {run_dir} at iteration {int(state.iteration)}, env step {int(state.env_steps)}")
+    else:
+        state = init(jax.random.PRNGKey(config.seed))
+
+    if stop_after_iterations is not None:
+        total_iterations = min(total_iterations, stop_after_iterations)
+    start = int(state.iteration)
+    logger = RunLogger(run_dir, total_iterations * per_iteration, start * per_iteration, progress)
+    history: list[dict] = []
+    sums: dict = {}
+    count = 0
+    last_saved = start if resume else None
+    try:
+        for it in range(start, total_iterations):
+            state, metrics = iteration(state, demos_device)
+            metrics = jax.device_get(metrics)
+            bad = [k for k in LOSSES if k in metrics and not np.isfinite(metrics[k])]
+            if bad:
+                where = (f"{ckpt.directory}/{last_saved}" if last_saved is not None
+                         else "none (no checkpoint was written yet)")
+                raise TrainingDiverged(
+                    f"{bad[0]} is {metrics[bad[0]]} at iteration {it} (env step "
+                    f"{(it + 1) * per_iteration}); stopped. Last good checkpoint: {where}"
+                )
+            for key, value in metrics.items():
+                sums[key] = sums.get(key, 0.0) + np.asarray(value, np.float64)
+            count += 1
+            done_iterations = it + 1
+            steps = done_iterations * per_iteration
+            if done_iterations % config.log_every_iterations == 0 or done_iterations == total_iterations:
+                scalars = _scalars(config, sums, count)
+                scalars["iteration"] = done_iterations
+                history.append({"env_steps": steps, **scalars})
+                logger.log(steps, scalars)
+                sums, count = {}, 0
+            else:
+                logger.advance(steps)
+            if done_iterations % config.checkpoint_every_iterations == 0 or done_iterations == total_iterations:
+                ckpt.save(done_iterations, state)
+                last_saved = done_iterations
+    finally:
+        logger.close()
+        ckpt.close()
+    return TrainResult(state=state, history=history, run_dir=run_dir)

@@ -1,0 +1,74 @@
+"""Checkpoints: a resumed run reproduces the uninterrupted run exactly; a NaN loss stops
+the run and keeps the last good checkpoint; a fresh run never overwrites an old one."""
+import dataclasses
+import os
+
+import jax
+import numpy as np
+import pytest
+
+from hiker_jax import checkpoint
+from hiker_jax.rl import actor_critic
+from hiker_jax.rl.loop import TrainingDiverged, train
+from toy_env import small_config, toy_setup
+
+QUIET = dict(progress=False, say=lambda message: None)
+
+
+@pytest.fixture(scope="module")
+def setup():
+    env, demos = toy_setup()
+    config = small_config("skill1", hidden=(8, 8), total_env_steps=4 * 8 * 4)  # 4 iterations
+    agent = actor_critic.build(config, env.observation_size, env.action_size, total_iterations=4)
+    return env, demos, config, agent
+
+
+def _leaves(state):
+    return jax.tree.leaves(jax.device_get((state.params, state.net_state, state.opt_state,
+                                           state.bc_opt_state, state.disc_params, state.obs_stats,
+                                           state.env_state, state.episode_return, state.rng)))
+
+
+def test_resume_reproduces_uninterrupted_run(setup, tmp_path):
+    env, demos, config, agent = setup
+    whole = train(config, str(tmp_path / "whole"), env=env, demos=demos, agent=agent, **QUIET)
+    part = train(config, str(tmp_path / "part"), env=env, demos=demos, agent=agent,
+                 stop_after_iterations=2, **QUIET)
+    assert int(part.state.iteration) == 2
+    assert checkpoint.Checkpointer(str(tmp_path / "part")).latest_step() == 2
+    resumed = train(config, str(tmp_path / "part"), env=env, demos=demos, agent=agent, resume=True, **QUIET)
+    assert int(resumed.state.iteration) == 4 and int(resumed.state.env_steps) == 4 * 8 * 4
+    for a, b in zip(_leaves(whole.state), _leaves(resumed.state), strict=True):
+        np.testing.assert_array_equal(a, b)
+    # the logged numbers of iterations 3 and 4 match too (all but the wall-clock rate)
+    def numbers(row):
+        return {k: v for k, v in row.items() if k != "steps_per_second"}
+
+    assert [numbers(r) for r in whole.history[2:]] == [numbers(r) for r in resumed.history]
+    # one CSV for the whole run: header + 2 rows + 2 rows after resume
+    with open(tmp_path / "part" / "metrics.csv") as f:
+        assert len(f.read().strip().splitlines()) == 1 + 4
+    for name in ("config.json", "reward_curves.png", "tensorboard"):
+        assert os.path.exists(tmp_path / "part" / name)
+
+
+def test_fresh_run_refuses_to_overwrite(setup, tmp_path):
+    env, demos, config, agent = setup
+    train(config, str(tmp_path / "run"), env=env, demos=demos, agent=agent, stop_after_iterations=2, **QUIET)
+    with pytest.raises(FileExistsError, match="--resume"):
+        train(config, str(tmp_path / "run"), env=env, demos=demos, agent=agent, **QUIET)
+
+
+def test_nan_loss_stops_and_keeps_last_good_checkpoint(setup, tmp_path):
+    """Two good iterations (checkpoint 2), then the run continues on corrupted
+    demonstrations: the behaviour-cloning loss turns NaN in iteration 2 and the run stops."""
+    env, demos, config, agent = setup
+    train(config, str(tmp_path / "nan"), env=env, demos=demos, agent=agent, stop_after_iterations=2, **QUIET)
+    corrupted = dataclasses.replace(demos, obs=np.full_like(demos.obs, np.nan))
+    with pytest.raises(TrainingDiverged, match=r"(bc_loss|loss) is nan at iteration 2 .*checkpoints/2$"):
+        train(config, str(tmp_path / "nan"), env=env, demos=corrupted, agent=agent, resume=True, **QUIET)
+    assert checkpoint.Checkpointer(str(tmp_path / "nan")).latest_step() == 2
+    # the kept checkpoint is good: with clean data the run continues from it to the end
+    resumed = train(config, str(tmp_path / "nan"), env=env, demos=demos, agent=agent, resume=True, **QUIET)
+    assert int(resumed.state.iteration) == 4
+    assert all(np.isfinite(x).all() for x in jax.tree.leaves(jax.device_get(resumed.state.params)))

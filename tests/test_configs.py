@@ -1,0 +1,108 @@
+"""Named configs, typed overrides, and the CLI's one-line errors (exit status 2)."""
+import dataclasses
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from hiker_jax import configs
+from hiker_jax.nn import registry
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+FIG4_VARIANTS = ("dykan_0.2", "dykan_0.1", "dykan_0.05", "dykan_no_dyt", "kan_frozen", "kan_qr",
+                 "kan_qr_pivot", "kan_qr_trainbase", "mlp", "multi_critic", "mlp_dyt")
+
+
+def test_every_fig4_config_exists_for_both_chains_and_validates():
+    for chain, subtasks in (("skill1", (1, 3, 5, 7)), ("skill2", (2, 4, 6))):
+        assert configs.get(chain).subtasks == subtasks
+        for variant in FIG4_VARIANTS:
+            c = configs.get(f"{chain}_{variant}")
+            assert c.subtasks == subtasks and c.name == f"{chain}_{variant}"
+            configs.validate(c)
+            assert c.actor_network in registry.NAMES and c.critic_network in registry.NAMES
+    assert len(configs.names()) == 2 * (1 + len(FIG4_VARIANTS))
+
+
+def test_paper_architectures_and_roman_hyperparameters():
+    hiker = configs.get("skill1")
+    assert (hiker.actor_network, hiker.critic_network, hiker.hidden) == ("dykan", "dykan", (16, 16, 16))
+    assert [configs.get(f"skill2_dykan_{g}").grid_step for g in ("0.2", "0.1", "0.05")] == [0.2, 0.1, 0.05]
+    assert configs.get("skill1_mlp").hidden == (256, 256, 256)
+    mc = configs.get("skill2_multi_critic")
+    assert (mc.actor_network, mc.critic_network) == ("mlp", "multi_critic")
+    assert (hiker.learning_rate, hiker.entropy_cost, hiker.clip_epsilon, hiker.gae_lambda,
+            hiker.gamma, hiker.num_epochs) == (3e-4, 5e-3, 0.2, 0.95, 0.99, 3)
+    assert (hiker.extrinsic_strength, hiker.gail_strength, hiker.bc_strength, hiker.bc_steps) == (0.1, 1.0, 0.5, 800_000)
+    # ROMAN's buffer 10240 and batch 1024 on an accelerator
+    n = hiker.resolved_num_envs(on_accelerator=True)
+    assert n * hiker.unroll_length == 10240 and n * hiker.unroll_length // hiker.num_minibatches == 1024
+
+
+def test_typed_overrides():
+    parsed = dict(configs.parse_override(a) for a in
+                  ["hidden=8,8", "value_clip=true", "grid_step=none", "learning_rate=1e-3",
+                   "total_env_steps=2_000_000", "backend=mjx", "num_envs=64"])
+    assert parsed == {"hidden": (8, 8), "value_clip": True, "grid_step": None, "learning_rate": 1e-3,
+                      "total_env_steps": 2_000_000, "backend": "mjx", "num_envs": 64}
+    c = configs.with_overrides(configs.get("skill2"), parsed)
+    assert c.hidden == (8, 8) and c.name == "skill2"
+    assert configs.with_overrides(configs.get("skill1"), {"subtasks": (7, 5, 3, 1)}).subtasks == (7, 5, 3, 1)
+
+
+@pytest.mark.parametrize("fn, arg, expected", [
+    (configs.get, "skill3", "valid: skill1, skill1_dykan_0.2"),
+    (configs.parse_override, "nope=1", "valid keys: subtasks"),
+    (configs.parse_override, "num_envs=lots", "expected int or none"),
+    (configs.parse_override, "value_clip=maybe", "expected bool"),
+    (configs.parse_override, "hidden=16,x", "expected tuple of int"),
+    (configs.parse_override, "num_envs", "expected key=value"),
+])
+def test_bad_input_raises_one_line_config_error(fn, arg, expected):
+    with pytest.raises(configs.ConfigError) as e:
+        fn(arg)
+    assert expected in str(e.value) and "\n" not in str(e.value)
+
+
+@pytest.mark.parametrize("overrides, expected", [
+    ({"subtasks": (1, 3, 5)}, "valid: {1, 3, 5, 7} or {2, 4, 6}"),
+    ({"actor_network": "transformer"}, "valid: dykan, dykan_no_dyt"),
+    ({"backend": "gpu"}, "valid: auto, mjx, mujoco"),
+    ({"unroll_length": 0}, "must be a positive integer"),
+])
+def test_bad_values_are_rejected(overrides, expected):
+    with pytest.raises(configs.ConfigError, match=None) as e:
+        configs.with_overrides(configs.get("skill1"), overrides)
+    assert expected in str(e.value)
+
+
+def test_batch_must_split():
+    with pytest.raises(configs.ConfigError, match="does not split into num_minibatches"):
+        configs.check_batch(dataclasses.replace(configs.get("skill1"), num_minibatches=4), num_envs=3, num_devices=1)
+    with pytest.raises(configs.ConfigError, match="across 2 devices"):
+        configs.check_batch(configs.get("skill1"), num_envs=5, num_devices=2)
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "train.py", *args], cwd=ROOT, capture_output=True, text=True, timeout=120)
+
+
+def test_cli_list_show_and_one_line_errors():
+    listed = _cli("--list")
+    assert listed.returncode == 0 and len(listed.stdout.strip().splitlines()) == len(configs.names())
+    shown = _cli("--config", "skill2_mlp", "--set", "num_envs=32", "--seed", "4", "--show")
+    cfg = json.loads(shown.stdout)
+    assert (cfg["name"], cfg["num_envs"], cfg["seed"], cfg["subtasks"]) == ("skill2_mlp", 32, 4, [2, 4, 6])
+    for args, expected in [
+        (("--config", "skill9"), "unknown config 'skill9'; valid: skill1"),
+        (("--config", "skill1", "--set", "colour=red"), "unknown config key 'colour'"),
+        (("--config", "skill1", "--set", "gamma=high"), "malformed value 'high' for gamma"),
+        (("--config", "skill2", "--set", "subtasks=1,2"), "valid: {1, 3, 5, 7} or {2, 4, 6}"),
+    ]:
+        r = _cli(*args)
+        assert r.returncode == 2, r.stderr
+        assert "Traceback" not in r.stderr
+        lines = [line for line in r.stderr.splitlines() if "warp" not in line]
+        assert len(lines) == 1 and lines[0].startswith("train.py: error: ") and expected in lines[0], r.stderr

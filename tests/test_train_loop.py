@@ -1,0 +1,109 @@
+"""A few jitted training iterations of `skill1` on the real lab (C MuJoCo backend, a
+handful of worlds) run and change every trained part; plus the pieces around them."""
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from brax.envs.wrappers.training import VmapWrapper
+
+from envs.lab import LabEnv
+from hiker_jax import configs
+from hiker_jax.rl import actor_critic, parallel, rollout
+from hiker_jax.rl.bc import Demonstrations
+from hiker_jax.rl.loop import load_lab_demos
+from hiker_jax.rl.trainer import make_trainer
+from toy_env import ToyReachEnv, small_config
+
+NUM_ENVS, UNROLL, ITERATIONS = 4, 8, 3
+
+
+def _synthetic_demos(env, rng, steps=64):
+    """Start states of the real env with random actions: enough to exercise GAIL and BC
+    (the real demonstrations come from envs.lab.demos)."""
+    state = jax.jit(VmapWrapper(env).reset)(jax.random.split(rng, steps))
+    subtask = np.asarray(state.info["subtask"]).copy()
+    subtask[:4] = (1, 3, 5, 7)  # every chain member present
+    actions = np.asarray(jax.random.uniform(rng, (steps, 4), minval=-1, maxval=1))
+    return Demonstrations(np.asarray(state.obs, np.float32), actions.astype(np.float32),
+                          subtask.astype(np.int32), np.zeros(steps, bool))
+
+
+@pytest.fixture(scope="module")
+def lab_run():
+    env = LabEnv(subtasks=(1, 3, 5, 7), noise_cm=0.5, backend="mujoco")
+    # skill1 as configured, but one hidden DyKAN layer instead of three: compiling the
+    # 4-layer actor and critics costs ~70 s on a loaded 2-core CPU.
+    config = configs.with_overrides(configs.get("skill1"), dict(
+        hidden=(16,), num_envs=NUM_ENVS, unroll_length=UNROLL, num_minibatches=2, num_epochs=2, backend="mujoco",
+        total_env_steps=NUM_ENVS * UNROLL * ITERATIONS))
+    demos = _synthetic_demos(env, jax.random.PRNGKey(3))
+    agent = actor_critic.build(config, env.observation_size, env.action_size, ITERATIONS)
+    trainer = make_trainer(config, env, agent, NUM_ENVS, use_demos=True)
+    mesh = parallel.make_mesh()
+    init, iteration, _ = parallel.compile_trainer(trainer, mesh)
+    first = init(jax.random.PRNGKey(0))
+    before = jax.device_get(first)
+    state, history = first, []
+    demos_device = parallel.put_replicated(demos.as_jax(), mesh)
+    for _ in range(ITERATIONS):
+        state, metrics = iteration(state, demos_device)
+        history.append(jax.device_get(metrics))
+    return before, jax.device_get(state), history
+
+
+def test_skill1_iterations_change_every_trained_part(lab_run):
+    before, after, _ = lab_run
+    assert int(after.iteration) == ITERATIONS and int(after.env_steps) == NUM_ENVS * UNROLL * ITERATIONS
+    for role in ("actor", "critic_e", "critic_i", "log_std"):
+        moved = [not np.array_equal(a, b) for a, b in
+                 zip(jax.tree.leaves(before.params[role]), jax.tree.leaves(after.params[role]))]
+        assert any(moved), role
+    assert any(not np.array_equal(a, b) for a, b in
+               zip(jax.tree.leaves(before.disc_params), jax.tree.leaves(after.disc_params)))
+    assert float(after.obs_stats.count) == NUM_ENVS * UNROLL * ITERATIONS
+    assert all(np.isfinite(x).all() for x in jax.tree.leaves(after.params))
+
+
+def test_metrics_are_finite_and_carry_dykan_stats(lab_run):
+    _, _, history = lab_run
+    for metrics in history:
+        for key in ("loss", "policy_loss", "value_loss_e", "value_loss_i", "bc_loss", "disc_bce",
+                    "reward_extrinsic", "reward_intrinsic", "entropy", "approx_kl"):
+            assert np.isfinite(metrics[key]), key
+        assert metrics["episodes"].shape == (4,)
+    grid_keys = [k for k in history[-1] if k.startswith("actor/") and k.endswith("active_basis")]
+    assert len(grid_keys) == 2  # 1 hidden DyKAN layer + the output layer
+    assert history[0]["reward_intrinsic"] > 0 and history[0]["bc_decay"] == 1.0
+
+
+def test_fresh_reset_draws_new_episodes():
+    env = ToyReachEnv(subtasks=(1, 3, 5, 7), max_steps=2)
+    venv = VmapWrapper(env)
+    step = jax.jit(lambda s, key: rollout.step_with_fresh_reset(venv, s, jnp.zeros((64, 4)), key))
+    state = jax.jit(venv.reset)(jax.random.split(jax.random.PRNGKey(0), 64))
+    first_subtasks = np.asarray(state.info["subtask"])
+    state = step(step(state, jax.random.PRNGKey(1)), jax.random.PRNGKey(2))
+    # every world hit its 2-step cap: the transition says so, the state is a new episode
+    assert np.all(state.done == 1) and np.all(state.info["truncation"] == 1)
+    assert np.all(state.info["steps"] == 0)
+    assert np.mean(np.asarray(state.info["subtask"]) != first_subtasks) > 0.5
+
+
+def test_multi_critic_uses_the_head_of_each_subtask():
+    config = small_config("skill1_multi_critic", hidden=(8,))
+    agent = actor_critic.build(config, 6, 4, total_iterations=4)
+    params, net_state = agent.init(jax.random.PRNGKey(0), 6)
+    x = jax.random.normal(jax.random.PRNGKey(1), (4, 6))
+    heads = agent.critic_e.module.apply({"params": params["critic_e"], **net_state["critic_e"]}, x)
+    v_e, _ = agent.values(params, net_state, x, jnp.array([1, 3, 5, 7]))
+    np.testing.assert_allclose(v_e, heads[jnp.arange(4), jnp.arange(4), 0], rtol=1e-6)
+
+
+def test_missing_demo_file_names_the_path_and_the_command(tmp_path):
+    config = dataclasses.replace(configs.get("skill2"), demos=str(tmp_path / "chain2.npz"))
+    with pytest.raises(FileNotFoundError) as e:
+        load_lab_demos(config)
+    assert str(tmp_path / "chain2.npz") in str(e.value)
+    assert "python -m envs.lab.demos --subtasks 2 4 6 --episodes 20 --noise 0.5 --out" in str(e.value)
