@@ -33,9 +33,17 @@ def with_gamma(variables, gamma, beta=None, path=()):
 
 
 @pytest.fixture(scope="module")
+def small_net():
+    """A two-layer DyKAN (shared by several tests to keep compile time low)."""
+    net = DyKAN(hidden=(8,), features_out=3, max_basis=48, merge_interval=5)
+    x = jax.random.normal(jax.random.PRNGKey(3), (16, 4))
+    return net, x, jax.jit(net.init)(jax.random.PRNGKey(4), x)
+
+
+@pytest.fixture(scope="module")
 def layer_vars():
     x = jnp.zeros((1, Q))
-    variables = layer().init(jax.random.PRNGKey(0), x)
+    variables = jax.jit(layer().init)(jax.random.PRNGKey(0), x)
     # Random values in every column of B, so the tests see the mask at work.
     b = jax.random.normal(jax.random.PRNGKey(1), (RANK, MAX_BASIS))
     variables["params"]["B"] = b
@@ -55,21 +63,26 @@ def reference_forward(variables, x):
     return base + jnp.einsum("nqj,qpj->np", basis, coef)
 
 
-def test_init_collections_and_shapes():
-    net = DyKAN(hidden=(16, 16, 16), features_out=4, max_basis=64, rank=4)
-    variables = jax.jit(net.init)(jax.random.PRNGKey(0), jnp.zeros((2, 7)))
-    assert set(variables) == {"params", "grid"}
-    first = variables["params"]["layer_0"]
+def test_init_collections_and_shapes(small_net):
+    shapes = jax.eval_shape(
+        DyKAN(hidden=(16, 16, 16), features_out=4, max_basis=64, rank=4).init, jax.random.PRNGKey(0), jnp.zeros((2, 7))
+    )
+    assert set(shapes) == {"params", "grid"}
+    first = shapes["params"]["layer_0"]
     assert first["B"].shape == (4, 64) and first["A"].shape == (7, 16, 4)
-    assert variables["params"]["layer_3"]["A"].shape == (16, 4, 4)
+    assert shapes["params"]["layer_3"]["A"].shape == (16, 4, 4)
     assert any("gamma" in name for name in first["dyt"])
+    assert all(v.dtype == jnp.int32 for k, v in shapes["grid"]["layer_0"].items() if k not in ("grid_start", "grid_step"))
+    lo, hi, grid_start = dykan.initial_window((-1.0, 1.0), 0.1, 3, 64)
+    assert (lo, hi) == ((64 - 23) // 2, (64 - 23) // 2 + 23)  # centred, room to grow both ways
+    assert grid_start + (lo + 3) * 0.1 == pytest.approx(-1.0)
+    _, _, variables = small_net
     grid = variables["grid"]["layer_0"]
     lo, hi = int(grid["lo"]), int(grid["hi"])
-    assert hi - lo == 23 and lo == (64 - 23) // 2  # centred, room to grow both ways
+    assert hi - lo == 23 and lo == (48 - 23) // 2
     np.testing.assert_allclose(dykan.window_range(grid), (-1.0, 1.0), atol=1e-5)
-    b = np.asarray(first["B"])
+    b = np.asarray(variables["params"]["layer_0"]["B"])
     assert np.all(b[:, :lo] == 0) and np.all(b[:, hi:] == 0) and np.any(b[:, lo:hi] != 0)
-    assert all(v.dtype == jnp.int32 for k, v in grid.items() if k not in ("grid_start", "grid_step"))
 
 
 @pytest.mark.parametrize("impl", dykan.IMPLS)
@@ -127,10 +140,8 @@ def test_pending_sets_and_merge(layer_vars):
     assert int(shrunk["hi"]) == int(merged["hi"]) and int(shrunk["lo"]) == int(merged["lo"])
 
 
-def test_jitted_apply_traced_once_across_expansions():
-    net = DyKAN(hidden=(8,), features_out=2, max_basis=48)
-    x = jax.random.normal(jax.random.PRNGKey(3), (16, 3))
-    variables = net.init(jax.random.PRNGKey(4), x)
+def test_jitted_apply_traced_once_across_expansions(small_net):
+    net, x, variables = small_net
     traces = {"apply": 0, "update": 0}
 
     @jax.jit
@@ -145,13 +156,13 @@ def test_jitted_apply_traced_once_across_expansions():
 
     sizes = []
     for step, gamma in enumerate([1.0, 1.2, 1.5, 1.9, 2.2]):
-        variables = with_gamma(variables, jnp.full((3,), gamma), path=("layer_0",))
+        variables = with_gamma(variables, jnp.full((4,), gamma), path=("layer_0",))
         variables = update(variables, step)
         sizes.append(int(grid_stats(variables)["layer_0/active_basis"]))
         assert np.all(np.isfinite(np.asarray(apply(variables, x))))
     assert sizes == sorted(sizes) and sizes[-1] > sizes[0]  # it grew several times
     assert traces == {"apply": 1, "update": 1}
-    chex.assert_trees_all_equal_shapes(variables, net.init(jax.random.PRNGKey(4), x))
+    chex.assert_trees_all_equal_shapes(variables, small_net[2])
 
 
 @pytest.mark.parametrize("impl", dykan.IMPLS)
@@ -196,17 +207,15 @@ def test_window_stops_at_max_basis_with_log_and_finite_outputs(layer_vars, caplo
         assert all(np.all(np.isfinite(np.asarray(g))) for g in jax.tree.leaves(grads))
 
 
-def test_network_update_vmap_and_no_dyt_variant():
-    net = DyKAN(hidden=(8, 8), features_out=3, max_basis=32, merge_interval=5)
-    x = jax.random.normal(jax.random.PRNGKey(6), (10, 4))
-    single = jax.jit(net.init)(jax.random.PRNGKey(7), x)
+def test_network_update_vmap_and_no_dyt_variant(small_net):
+    net, x, single = small_net
     ensemble = jax.tree.map(lambda a: jnp.stack([a] * 3), single)  # three copies, vmapped below
     ensemble = with_gamma(ensemble, jnp.array([[1.0] * 8, [1.3] * 8, [2.0] * 8]), path=("layer_1",))
     updated = jax.jit(jax.vmap(update_grid, in_axes=(0, None)))(ensemble, 7)
     active = np.asarray(updated["grid"]["layer_1"]["hi"] - updated["grid"]["layer_1"]["lo"])
     assert active[0] == 23 and active[0] < active[1] < active[2]
     out = jax.jit(jax.vmap(net.apply, in_axes=(0, None)))(updated, x)
-    assert out.shape == (3, 10, 3) and np.all(np.isfinite(np.asarray(out)))
+    assert out.shape == (3, 16, 3) and np.all(np.isfinite(np.asarray(out)))
     # Without DyT: no bound to read, the grid keeps grid_range and inputs are clamped.
     plain = DyKAN(hidden=(8,), features_out=3, use_dyt=False, input_norm=True)
     variables = jax.jit(plain.init)(jax.random.PRNGKey(8), x)
@@ -218,10 +227,10 @@ def test_network_update_vmap_and_no_dyt_variant():
 
 def test_bad_configuration_errors():
     with pytest.raises(ValueError, match="max_basis"):
-        DyKANLayer(features=2, grid_step=0.01, max_basis=64).init(jax.random.PRNGKey(0), jnp.zeros((1, 2)))
+        jax.eval_shape(DyKANLayer(features=2, grid_step=0.01, max_basis=64).init, jax.random.PRNGKey(0), jnp.zeros((1, 2)))
     with pytest.raises(ValueError, match="impl"):
-        DyKANLayer(features=2, impl="fast").init(jax.random.PRNGKey(0), jnp.zeros((1, 2)))
+        jax.eval_shape(DyKANLayer(features=2, impl="fast").init, jax.random.PRNGKey(0), jnp.zeros((1, 2)))
     with pytest.raises(ValueError, match="features_out"):
-        DyKAN().init(jax.random.PRNGKey(0), jnp.zeros((1, 2)))
+        jax.eval_shape(DyKAN().init, jax.random.PRNGKey(0), jnp.zeros((1, 2)))
     with pytest.raises(ValueError, match="grid"):
         update_grid({"params": {}}, 0)

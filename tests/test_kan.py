@@ -6,7 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from hiker_jax.nn import build, kan
+from hiker_jax.nn import kan
 from hiker_jax.nn.bspline import bspline_basis
 
 Q, P = 2, 3
@@ -17,7 +17,7 @@ NUM_BASIS = 23  # 20 intervals on [-1, 1] at step 0.1, plus order 3
 def smooth_layer():
     """A KAN layer whose edges are smooth curves: coef fitted to sin / cos / x^2 on [-1, 1]."""
     module = kan.KANLayer(features=P, grid_step=0.1, grid_range=(-1.0, 1.0))
-    variables = module.init(jax.random.PRNGKey(0), jnp.zeros((1, Q)))
+    variables = jax.jit(module.init)(jax.random.PRNGKey(0), jnp.zeros((1, Q)))
     grid = variables["grid"]
     xs = jnp.linspace(-1.0, 1.0, 400)
     design = bspline_basis(xs, grid["grid_start"][0], grid["grid_step"][0], NUM_BASIS, 3)
@@ -42,8 +42,8 @@ def test_refit_keeps_the_curves_under_jit(smooth_layer, method):
     assert 0.0 <= float(error) < 1e-2
     assert float(grid["refit_error"]) == float(error) and int(grid["num_updates"]) == 1
     inside = jnp.all(x < 1.0, axis=1)  # where the old curves were defined
-    before = module.apply(variables, x[inside])
-    after = module.apply({"params": params, "grid": grid}, x[inside])
+    apply = jax.jit(module.apply)
+    before, after = apply(variables, x[inside]), apply({"params": params, "grid": grid}, x[inside])
     np.testing.assert_allclose(np.asarray(after), np.asarray(before), atol=2e-2)
 
 
@@ -62,38 +62,12 @@ def test_refit_error_bounded_and_finite_on_hard_samples(smooth_layer, method):
         kan.refit_layer(variables["params"], variables["grid"], x[:10], 3, method)
 
 
-@pytest.mark.parametrize("name", ["kan_frozen", "kan_qr", "kan_qr_pivot", "kan_qr_trainbase"])
-def test_each_configuration_updates_under_jit_until_half_of_training(name):
-    net = build(name, 2, hidden=(8,), update_until=10) if name != "kan_frozen" else build(name, 2, hidden=(8,))
-    x = jax.random.normal(jax.random.PRNGKey(2), (256, 5)) * jnp.array([0.5, 1.0, 2.0, 3.0, 0.1])
-    variables = net.module.init(jax.random.PRNGKey(3), x)
-    update = jax.jit(net.update)
-    early, late = update(variables, 3, x), update(variables, 10, x)
-    chex.assert_trees_all_equal(late, variables)  # step >= update_until: no-op
-    stats = net.stats(early)
-    if name == "kan_frozen":
-        chex.assert_trees_all_equal(early, variables)
-        assert int(stats["layer_0/num_updates"]) == 0
-        return
-    for layer in ("layer_0", "layer_1"):
-        assert int(stats[f"{layer}/num_updates"]) == 1
-        error = float(stats[f"{layer}/refit_error"])
-        print(f"{name} {layer}: relative refit error {error:.3f}")
-        assert 0.0 <= error <= 1.0 + 1e-5
-    chex.assert_trees_all_equal_shapes(early, variables)
-    assert np.all(np.isfinite(np.asarray(net.module.apply(early, x))))
-    # The frozen base gets no gradient, the trainable one does.
-    grads = jax.grad(lambda p: jnp.sum(net.module.apply({**early, "params": p}, x) ** 2))(early["params"])
-    base_grad = np.abs(np.asarray(grads["layer_0"]["base_kernel"])).sum()
-    assert (base_grad > 0) == (name == "kan_qr_trainbase")
-    assert np.abs(np.asarray(grads["layer_0"]["coef"])).sum() > 0
-
-
-def test_update_every_and_bad_method(smooth_layer):
+def test_updates_only_until_update_until_and_every_update_every(smooth_layer):
     module, variables = smooth_layer
     x = jax.random.uniform(jax.random.PRNGKey(4), (64, Q))
-    update = jax.jit(lambda v, s: kan.update_grid(module, v, s, x, method="qr", update_every=5))
+    update = jax.jit(lambda v, s: kan.update_grid(module, v, s, x, method="qr", update_until=10, update_every=5))
     assert int(update(variables, 5)["grid"]["num_updates"]) == 1
-    assert int(update(variables, 6)["grid"]["num_updates"]) == 0
+    assert int(update(variables, 6)["grid"]["num_updates"]) == 0  # not a multiple of 5
+    chex.assert_trees_all_equal(update(variables, 10), variables)  # second half of training: no-op
     with pytest.raises(ValueError, match="qr_pivot"):
         kan.update_grid(module, variables, 0, x, method="svd")

@@ -25,21 +25,20 @@ def test_dyt_formula_and_bounds():
 
 
 def test_mlp_default_is_romans_3x256_and_dyt_variant():
-    variables = MLP(features_out=4).init(jax.random.PRNGKey(0), jnp.zeros((1, IN)))
+    variables = jax.eval_shape(MLP(features_out=4).init, jax.random.PRNGKey(0), jnp.zeros((1, IN)))
     kernels = [variables["params"][f"dense_{i}"]["kernel"].shape for i in range(4)]
     assert kernels == [(IN, 256), (256, 256), (256, 256), (256, 4)]
-    with_dyt = MLP(hidden=(32, 32), features_out=4, use_dyt=True).init(jax.random.PRNGKey(0), jnp.zeros((1, IN)))
+    with_dyt = jax.eval_shape(MLP(hidden=(32, 32), features_out=4, use_dyt=True).init, jax.random.PRNGKey(0), jnp.zeros((1, IN)))
     assert [k for k in with_dyt["params"] if k.startswith("dyt")] == ["dyt_0", "dyt_1", "dyt_2"]
     assert with_dyt["params"]["dyt_0"]["gamma"].shape == (IN,)
     with pytest.raises(ValueError, match="valid: .*silu"):
-        MLP(features_out=1, activation="swishy").init(jax.random.PRNGKey(0), jnp.zeros((1, IN)))
+        jax.eval_shape(MLP(features_out=1, activation="swishy").init, jax.random.PRNGKey(0), jnp.zeros((1, IN)))
 
 
 def test_multi_head_critic_and_select_head():
     critic = MultiHeadCritic(num_heads=3, hidden=(16,), features_out=2)
     x = jax.random.normal(jax.random.PRNGKey(0), (5, IN))
-    variables = critic.init(jax.random.PRNGKey(1), x)
-    values = critic.apply(variables, x)
+    values = jax.jit(lambda r, x: critic.apply(critic.init(r, x), x))(jax.random.PRNGKey(1), x)
     assert values.shape == (5, 3, 2)
     np.testing.assert_array_equal(np.asarray(select_head(values, 1)), np.asarray(values[:, 1]))
     heads = jnp.array([0, 2, 1, 1, 0])
@@ -54,9 +53,11 @@ def batch():
 
 @pytest.mark.parametrize("name", NAMES)
 def test_registry_builds_every_name_under_jit_vmap_grad(name, batch):
-    small = {"hidden": (8,)}
+    small = {"hidden": ()}  # one layer keeps compile time low; default sizes are tested elsewhere
     if name == "multi_critic":
         small["num_heads"] = 2
+    if name in ("kan_qr", "kan_qr_pivot", "kan_qr_trainbase"):
+        small["update_until"] = 10
     net = build(name, 3, **small)
     assert net.name == name
 
@@ -82,8 +83,17 @@ def test_registry_builds_every_name_under_jit_vmap_grad(name, batch):
     assert all(jnp.ndim(v) == 0 and np.isfinite(float(v)) for v in stats.values())
     if name.startswith(("dykan", "kan")):
         assert stats  # grid networks report their grids
+        # The residual base is frozen (exactly zero gradient) except in KAN configuration (4).
+        base_grad = float(jnp.abs(grads["layer_0"]["base_kernel"]).sum())
+        assert (base_grad > 0) == (name == "kan_qr_trainbase")
     else:
         assert stats == {}
+    if name.startswith("kan"):  # configurations (2)-(4) refit under jit, (1) never does
+        refit = name != "kan_frozen"
+        assert int(stats["layer_0/num_updates"]) == int(refit)
+        assert 0.0 <= float(stats["layer_0/refit_error"]) <= 1.0 + 1e-5
+        if not refit:
+            assert jax.tree.all(jax.tree.map(lambda a, b: bool(jnp.all(a == b)), updated, variables))
 
 
 def test_registry_errors_name_the_problem():
