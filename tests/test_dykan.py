@@ -184,6 +184,21 @@ def test_gradients_finite_and_zero_on_inactive_columns(layer_vars, impl):
         assert np.any(np.asarray(grads["dyt"]["gamma"]) != 0) and np.any(np.asarray(grad_x) != 0)
 
 
+def test_local_and_dense_gradients_agree_and_need_no_scatter(layer_vars):
+    # jaxlib 0.10.2's XLA:GPU f32 scatter-add is very slow under index contention
+    # (openxla/xla#46225), so neither backward pass may contain one.
+    x = jax.random.normal(jax.random.PRNGKey(6), (32, Q)) * 2.0
+    grads = {}
+    for impl in dykan.IMPLS:
+        def loss(params, x, impl=impl):
+            return jnp.sum(jnp.sin(layer(impl=impl).apply({**layer_vars, "params": params}, x)))
+
+        grad_fn = jax.jit(jax.grad(loss, argnums=(0, 1)))
+        assert "scatter" not in grad_fn.lower(layer_vars["params"], x).as_text()
+        grads[impl] = grad_fn(layer_vars["params"], x)
+    chex.assert_trees_all_close(grads["local"], grads["dense"], atol=2e-5, rtol=1e-5)
+
+
 def test_window_stops_at_max_basis_with_log_and_finite_outputs(layer_vars, caplog):
     huge = with_gamma(layer_vars, [50.0, 1.0, 1.0])
     update = jit_update

@@ -17,10 +17,11 @@ evaluated at u = f, f + 1, .., f + d. This costs O(k^2) element-wise operations 
 (no division by knot differences as in generic Cox-de Boor) and is exact: it is the same
 piecewise polynomial, just evaluated on its own cell.
 
-Two entry points:
+Entry points:
 - ``bspline_local``: the k + 1 non-zero values and the index of the first one
   (for gather-based layers that never build the dense basis);
-- ``bspline_basis``: the dense basis, shape x.shape + (num_basis,).
+- ``bspline_basis``: the dense basis, shape x.shape + (num_basis,);
+- ``dense_from_local``: the dense basis from the local form.
 """
 
 from __future__ import annotations
@@ -90,9 +91,18 @@ def bspline_basis(x: jax.Array, grid_start, grid_step, num_basis: int, order: in
     if not isinstance(num_basis, int) or num_basis < 1:
         raise ValueError(f"num_basis must be a positive int, got {num_basis!r}")
     first, values = bspline_local(x, grid_start, grid_step, order)
+    return dense_from_local(first, values, num_basis)
+
+
+def dense_from_local(first: jax.Array, values: jax.Array, num_basis: int) -> jax.Array:
+    """Scatter the local form (``bspline_local``'s output) into the dense basis.
+
+    first: S int, values: S + (k + 1,) -> S + (num_basis,); basis functions outside
+    [0, num_basis) are dropped.
+    """
     offset = jnp.arange(num_basis, dtype=jnp.int32) - first[..., None]  # S + (J,)
-    # Select values[offset] where 0 <= offset <= order; a sum of k + 1 compares fuses well.
+    # Select values[offset] where 0 <= offset <= k; a sum of k + 1 compares fuses well.
     basis = jnp.zeros(offset.shape, values.dtype)
-    for i in range(order + 1):
+    for i in range(values.shape[-1]):
         basis = basis + jnp.where(offset == i, values[..., i : i + 1], 0.0)
     return basis

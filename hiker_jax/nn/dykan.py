@@ -38,13 +38,15 @@ as the paper does for methods without DyT.
 Two numerically identical forward implementations (``impl``):
 - ``"dense"``: basis (N, q, J) -> contract with B -> (N, q, r) -> contract with A;
 - ``"local"``: only the order + 1 non-zero basis values per input are computed and the
-  matching columns of B are gathered from a small (J - k + 1, k + 1, r) table; nothing of
-  size N x q x J is ever built (backward: a scatter-add into that table).
+  matching columns of B are gathered from a small (J - k + 1, k + 1, r) table; the
+  forward pass never builds anything of size N x q x J, the backward pass builds the
+  dense basis once for d/dB (a custom VJP: no scatter-add, see ``_local_contract``).
 Neither materialises C. ``bench/networks.py`` times both.
 """
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 from collections.abc import Mapping, Sequence
@@ -54,7 +56,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hiker_jax.nn.bspline import bspline_basis, bspline_local
+from hiker_jax.nn.bspline import bspline_basis, bspline_local, dense_from_local
 from hiker_jax.nn.dyt import DyT, dyt_bounds
 
 logger = logging.getLogger(__name__)
@@ -206,23 +208,57 @@ class DyKANLayer(nn.Module):
         return base + spline
 
 
-def _local_contract(x, grid_start, grid_step, b_active, order):
-    """sum_j B_j(x) b_active[:, j] using only the order + 1 non-zero basis functions.
+def _gather_columns(first, b_active, order):
+    """The order + 1 columns of b_active that an input with first non-zero basis ``first`` uses.
 
-    x: (..., q) inside the active range; b_active: (r, J). Returns (..., q, r).
+    first: (..., q) int; b_active: (r, J). Returns (..., q, order + 1, r).
     """
     r, num_basis = b_active.shape
-    first, values = bspline_local(x, grid_start, grid_step, order)  # (..., q), (..., q, k+1)
-    # table[s, i, :] = b_active[:, s + i]: the k + 1 columns used by an input whose first
-    # non-zero basis is s. Inputs in [lower, upper] have 0 <= s <= J - k; the padding
-    # column covers s + k = J at the upper edge (its basis value is zero there).
+    # table[s, i, :] = b_active[:, s + i]. Inputs inside the active range have
+    # 0 <= s <= J - k; the zero padding column covers s + k = J at the upper edge (the
+    # basis value there is zero).
     padded = jnp.concatenate([b_active, jnp.zeros((r, 1), b_active.dtype)], axis=1)
     num_rows = num_basis - order + 1
     index = np.arange(num_rows)[:, None] + np.arange(order + 1)[None, :]
     table = jnp.transpose(padded[:, index], (1, 2, 0)).reshape(num_rows, (order + 1) * r)
     rows = jnp.take(table, jnp.clip(first, 0, num_rows - 1), axis=0)  # (..., q, (k+1) r)
-    rows = rows.reshape(first.shape + (order + 1, r))
-    return jnp.einsum("...qi,...qir->...qr", values, rows)
+    return rows.reshape(first.shape + (order + 1, r))
+
+
+@functools.partial(jax.custom_vjp, nondiff_argnums=(4,))
+def _local_contract(x, grid_start, grid_step, b_active, order):
+    """sum_j B_j(x) b_active[:, j] using only the order + 1 non-zero basis functions.
+
+    x: (..., q) inside the active range; b_active: (r, J). Returns (..., q, r).
+
+    A custom VJP because the automatic transpose of the gather is a scatter-add of
+    N * q rows into a table of ~J rows; XLA:GPU in jaxlib 0.10.2 compiles that f32
+    scatter-add to a compare-and-swap loop that is orders of magnitude slower under such
+    index contention (openxla/xla#46225, jax-ml/jax#38806). The backward pass here uses
+    gathers for d/dx and one matrix product with the dense basis for d/dB instead.
+    """
+    first, values = bspline_local(x, grid_start, grid_step, order)  # (..., q), (..., q, k+1)
+    return jnp.einsum("...qi,...qir->...qr", values, _gather_columns(first, b_active, order))
+
+
+def _local_contract_fwd(x, grid_start, grid_step, b_active, order):
+    return _local_contract(x, grid_start, grid_step, b_active, order), (x, grid_start, grid_step, b_active)
+
+
+def _local_contract_bwd(order, residuals, g):
+    x, grid_start, grid_step, b_active = residuals
+    num_basis = b_active.shape[-1]
+    (first, values), values_vjp = jax.vjp(lambda x: bspline_local(x, grid_start, grid_step, order), x)
+    d_values = jnp.einsum("...qr,...qir->...qi", g, _gather_columns(first, b_active, order))
+    (d_x,) = values_vjp((np.zeros(first.shape, jax.dtypes.float0), d_values))
+    # d/dB[r, j] = sum over inputs of g[..., r] * B_j(x): one (r, N q) x (N q, J) product.
+    basis = dense_from_local(first, values, num_basis)
+    d_b = jnp.einsum("...qr,...qj->rj", g, basis)
+    # The grid is state, not a parameter: no gradient flows to it.
+    return d_x, jnp.zeros_like(grid_start), jnp.zeros_like(grid_step), d_b
+
+
+_local_contract.defvjp(_local_contract_fwd, _local_contract_bwd)
 
 
 class DyKAN(nn.Module):
