@@ -20,8 +20,9 @@ from envs.lab.scene import HOLE_HALF_CLEAR, RACK_HOLES_LOCAL, Scene
 SUBTASKS = (1, 2, 3, 4, 5, 6, 7)
 SUBTASK_NAMES = {1: "pull", 2: "pick_drop", 3: "rotate_open", 4: "pick_place",
                  5: "pick_insert", 6: "push", 7: "button"}
-# Where the hand pushes the rack from in Push: 2 cm behind the rack's -x face, 5 cm up.
-PUSH_OFFSET = (-0.165, 0.0, 0.06)
+# Where the hand pushes the rack from in Push, relative to the handle's centre: just behind
+# the handle's -x end (the fingers push the handle; no other part of the rack touches them).
+PUSH_OFFSET = (-0.07, 0.0, 0.0)
 
 
 def quat_rotate(q: jax.Array, v: jax.Array) -> jax.Array:
@@ -117,8 +118,8 @@ def conveyor_goal(scene: Scene) -> jax.Array:
 
 
 def push_point(scene: Scene, f: Facts) -> jax.Array:
-  """Where the hand goes to push the rack toward +x (behind its -x face)."""
-  return f.rack + jnp.asarray(PUSH_OFFSET)
+  """Where the hand goes to push the rack toward +x (behind its handle's -x end)."""
+  return f.rack_handle + jnp.asarray(PUSH_OFFSET)
 
 
 # ----------------------------------------------------------------------------- predicates

@@ -25,6 +25,9 @@
           solref="0.01 1" solimp="0.95 0.99 0.001"/>
     <!-- explicit pairs take their solver parameters from here, not from <geom> -->
     <pair condim="3" friction="1 1 0.005 0.0001 0.0001" solref="0.01 1" solimp="0.99 0.999 0.001"/>
+    <default class="support">
+      <pair solref="0.02 1" solimp="0.9 0.95 0.001"/>
+    </default>
     <default class="visual">
       <geom contype="0" conaffinity="0" group="1"/>
     </default>
@@ -199,11 +202,11 @@
     <pair geom1="finger_left" geom2="button"/>
     <pair geom1="finger_right" geom2="button"/>
     <!-- vial with what it stands in or on -->
-    <pair geom1="vial_base" geom2="drawer_floor"/>
+    <pair class="support" geom1="vial_base" geom2="drawer_floor"/>
     <pair geom1="vial" geom2="holder_bar0"/>
     <pair geom1="vial" geom2="holder_bar1"/>
     <pair geom1="vial" geom2="holder_bar2"/>
-    <pair geom1="vial_base" geom2="rack_base"/>
+    <pair class="support" geom1="vial_base" geom2="rack_base"/>
     <pair geom1="vial" geom2="rack_bar_x0"/>
     <pair geom1="vial" geom2="rack_bar_x1"/>
     <pair geom1="vial" geom2="rack_bar_x2"/>
@@ -212,15 +215,16 @@
     <pair geom1="vial" geom2="rack_bar_y2"/>
     <pair geom1="vial" geom2="rack_bar_y3"/>
     <pair geom1="vial" geom2="rack_bar_y4"/>
-    <pair geom1="vial" geom2="table"/>
+    <pair class="support" geom1="vial" geom2="table"/>
     <!-- cover with the drawer floor and the machine top (unpacking pad) -->
-    <pair geom1="cover" geom2="drawer_floor"/>
-    <pair geom1="cover" geom2="machine_top"/>
-    <pair geom1="cover" geom2="table"/>
-    <!-- rack with the cabinet floor, the cabinet top / conveyor -->
-    <pair geom1="rack_base" geom2="cabinet_floor"/>
-    <pair geom1="rack_base" geom2="cabinet_top"/>
-    <pair geom1="rack_base" geom2="table"/>
+    <pair class="support" geom1="cover" geom2="drawer_floor"/>
+    <pair class="support" geom1="cover" geom2="machine_top"/>
+    <pair class="support" geom1="cover" geom2="table"/>
+    <!-- rack with the cabinet floor, the cabinet top / conveyor (low friction: it is pushed by
+         its handle, 17 cm above its base, without tipping) -->
+    <pair class="support" geom1="rack_base" geom2="cabinet_floor" friction="0.5 0.5 0.005 0.0001 0.0001"/>
+    <pair class="support" geom1="rack_base" geom2="cabinet_top" friction="0.5 0.5 0.005 0.0001 0.0001"/>
+    <pair class="support" geom1="rack_base" geom2="table" friction="0.5 0.5 0.005 0.0001 0.0001"/>
   </contact>
 
   <actuator>
