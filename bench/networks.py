@@ -89,6 +89,7 @@ def main(argv=None):
           f"(matmul precision: {jax.config.jax_default_matmul_precision or 'default'})")
     results = []
     rng = jax.random.PRNGKey(0)
+    initialised = {}  # same module, same variables: init once (compiling init is not free)
     for batch in batches:
         x = 2.0 * jax.random.normal(jax.random.fold_in(rng, batch), (batch, args.in_features))
         rows = [(label, name, kw, "fwd+bwd") for label, name, kw in cases(impls)]
@@ -97,7 +98,10 @@ def main(argv=None):
         mlp_ms = None
         for label, name, overrides, kind in rows:
             net = build(name, args.out_features, **overrides)
-            variables = jax.jit(net.module.init)(rng, x[:8])
+            key = repr(net.module)
+            if key not in initialised:
+                initialised[key] = jax.jit(net.module.init)(rng, x[:8])
+            variables = initialised[key]
             params = variables["params"]
             state = {k: v for k, v in variables.items() if k != "params"}
             if kind == "fwd+bwd":

@@ -92,6 +92,7 @@ def select_head(values: jax.Array, head: jax.Array | int) -> jax.Array:
     Returns:
       (..., F)
     """
-    head = jnp.asarray(head, jnp.int32)
-    head = jnp.broadcast_to(head, values.shape[:-2])
-    return jnp.take_along_axis(values, head[..., None, None], axis=-2)[..., 0, :]
+    head = jnp.broadcast_to(jnp.asarray(head, jnp.int32), values.shape[:-2])
+    # A one-hot sum rather than a gather: its gradient needs no scatter-add.
+    onehot = jax.nn.one_hot(head, values.shape[-2], dtype=values.dtype)
+    return jnp.einsum("...h,...hf->...f", onehot, values)

@@ -6,7 +6,10 @@ Every network comes as a ``Network``:
   ``hiker_jax.nn.mlp.select_head``);
 - ``update(variables, step, x) -> variables``: the grid update to call after every
   optimiser step (DyKAN: Algorithm 1, ignores x; KAN: refit from the batch x of network
-  inputs; MLPs: identity). Pure and jittable.
+  inputs; MLPs: identity). Pure and jittable. It returns ALL collections and changes
+  ``params`` too: a KAN refit rewrites ``coef`` to match the moved grid, DyKAN zeroes
+  the columns of B it activates. Keep the returned ``params`` (not only ``grid``),
+  otherwise a KAN's coefficients no longer belong to its grid.
 - ``stats(variables) -> dict[str, jax.Array]`` of scalars to log ({} for MLPs).
 
 Only ``variables["params"]`` is trainable: give the optimiser ``variables["params"]`` and
