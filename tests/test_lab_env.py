@@ -102,8 +102,9 @@ def test_time_cap_sets_done_and_truncation():
   # plain AutoReset restores the start scene, episode state included
   wrapped = brax_training.AutoResetWrapper(env)
   s = wrapped.reset(jax.random.PRNGKey(0))
+  wstep = jax.jit(wrapped.step)
   for _ in range(4):
-    s = jax.jit(wrapped.step)(s, jnp.zeros(4))
+    s = wstep(s, jnp.zeros(4))
   assert int(s.pipeline_state.episode.steps) == 1
 
 

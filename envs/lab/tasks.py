@@ -142,7 +142,10 @@ def predicates(scene: Scene, th: LabThresholds, f: Facts) -> dict:
   # placed anywhere on the strip from the pad to the conveyor end (monotone chain progress)
   rack_on_strip = rack_rest_top & (jnp.abs(f.rack[1] - rpad[1]) <= th.pad_xy_tol) & (
       f.rack[0] >= rpad[0] - th.pad_xy_tol) & (f.rack[0] <= end[0] + th.pad_xy_tol)
-  remaining = jnp.linalg.norm(f.rack[:2] - end[:2]) / scene.push_distance
+  # remaining push: along the push direction (pad -> conveyor end); the end is a line across
+  # the belt, and sideways drift is bounded by the strip test (pad_xy_tol) instead
+  push_dir = (end[:2] - rpad[:2]) / scene.push_distance
+  remaining = jnp.abs(jnp.dot(end[:2] - f.rack[:2], push_dir)) / scene.push_distance
   # vial standing in a hole: axis inside one hole's clearance, bottom on the base, upright
   rel = f.vial_bottom[None, :2] - f.holes_xy  # (8, 2) world; rack is upright when this matters
   in_hole_xy = jnp.any(jnp.all(jnp.abs(rel) <= jnp.asarray(HOLE_HALF_CLEAR), axis=-1))
