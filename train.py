@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import os
 import sys
 
@@ -94,7 +95,8 @@ def main(argv=None) -> int:
     except loop.TrainingDiverged as e:
         _fail(str(e), status=1)
     last = result.history[-1] if result.history else {}
-    summary = {k: round(v, 4) for k, v in last.items() if k.startswith(("success/", "reward/"))}
+    summary = {k: round(v, 4) for k, v in last.items()
+               if k.startswith(("success/", "reward/")) and math.isfinite(v)}
     print(f"done: {run_dir} (env steps {int(result.state.env_steps)}) {json.dumps(summary)}")
     return 0
 

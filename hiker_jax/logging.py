@@ -53,7 +53,8 @@ class RunLogger:
         self._write_csv(row)
         if self._bar is not None:
             self.advance(env_steps)
-            shown = {k: f"{row[k]:.3g}" for k in ("reward/mean", "success/mean", "loss") if k in row}
+            shown = {k.split("/")[0]: f"{row[k]:.3g}" for k in ("reward/mean", "success/mean", "loss")
+                     if k in row and math.isfinite(row[k])}
             self._bar.set_postfix(shown, refresh=False)
 
     def _write_csv(self, row: dict) -> None:
@@ -68,7 +69,7 @@ class RunLogger:
             self._csv_writer = csv.DictWriter(self._csv_file, self._columns, extrasaction="ignore")
             if not exists:
                 self._csv_writer.writeheader()
-        self._csv_writer.writerow({k: row.get(k, "") for k in self._columns})
+        self._csv_writer.writerow({k: _csv_value(row.get(k, "")) for k in self._columns})
         self._csv_file.flush()
 
     def message(self, text: str) -> None:
@@ -90,6 +91,13 @@ class RunLogger:
             self._csv_file.close()
         if os.path.exists(self.csv_path):
             plot_reward_curves(self.csv_path, os.path.join(self.run_dir, "reward_curves.png"))
+
+
+def _csv_value(value):
+    """NaN (nothing measured in the interval) is written as an empty cell."""
+    if isinstance(value, float) and math.isnan(value):
+        return ""
+    return value
 
 
 def plot_reward_curves(csv_path: str, png_path: str) -> None:

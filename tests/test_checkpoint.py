@@ -41,8 +41,8 @@ def test_resume_reproduces_uninterrupted_run(setup, tmp_path):
     for a, b in zip(_leaves(whole.state), _leaves(resumed.state), strict=True):
         np.testing.assert_array_equal(a, b)
     # the logged numbers of iterations 3 and 4 match too (all but the wall-clock rate)
-    def numbers(row):
-        return {k: v for k, v in row.items() if k != "steps_per_second"}
+    def numbers(row):  # NaN (no episode ended) compared as None
+        return {k: (None if v != v else v) for k, v in row.items() if k != "steps_per_second"}
 
     assert [numbers(r) for r in whole.history[2:]] == [numbers(r) for r in resumed.history]
     # one CSV for the whole run: header + 2 rows + 2 rows after resume

@@ -1,5 +1,6 @@
 """The Python training loop: builds everything, then only calls the jitted iteration,
-logs, checkpoints and stops on a non-finite loss.
+logs, checkpoints and stops on a non-finite loss. (Success is measured on the training
+episodes, per subtask; deterministic evaluation is evaluate.py's job.)
 
     from hiker_jax import configs
     from hiker_jax.rl.loop import train
@@ -110,15 +111,15 @@ def _scalars(config, history_sums: dict, count: int) -> dict[str, float]:
     episodes = history_sums.pop("episodes")
     returns = history_sums.pop("episode_return_sum")
     successes = history_sums.pop("success_sum")
+    nan = float("nan")  # no episode of that subtask ended in the interval
     for i, s in enumerate(config.subtasks):
-        if episodes[i] > 0:
-            name = f"{s}_{SUBTASK_NAMES[s]}"
-            out[f"reward/{name}"] = float(returns[i] / episodes[i])
-            out[f"success/{name}"] = float(successes[i] / episodes[i])
-            out[f"episodes/{name}"] = float(episodes[i])
-    if episodes.sum() > 0:
-        out["reward/mean"] = float(returns.sum() / episodes.sum())
-        out["success/mean"] = float(successes.sum() / episodes.sum())
+        name = f"{s}_{SUBTASK_NAMES[s]}"
+        out[f"reward/{name}"] = float(returns[i] / episodes[i]) if episodes[i] > 0 else nan
+        out[f"success/{name}"] = float(successes[i] / episodes[i]) if episodes[i] > 0 else nan
+        out[f"episodes/{name}"] = float(episodes[i])
+    total = episodes.sum()
+    out["reward/mean"] = float(returns.sum() / total) if total > 0 else nan
+    out["success/mean"] = float(successes.sum() / total) if total > 0 else nan
     for key, value in history_sums.items():
         out[key] = float(value / count)
     return out
@@ -187,6 +188,9 @@ def train(
     sums: dict = {}
     count = 0
     last_saved = start if resume else None
+    if start < total_iterations:
+        say(f"{total_iterations - start} iterations of {per_iteration} env steps "
+            f"({config.num_envs} worlds x {config.unroll_length}); the first one compiles.")
     try:
         for it in range(start, total_iterations):
             state, metrics = iteration(state, demos_device)
