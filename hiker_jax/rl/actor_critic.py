@@ -74,15 +74,18 @@ class ActorCritic:
         return out[0], out[1]
 
     # -- grid state ----------------------------------------------------------------------
-    def update_state(self, params: dict, net_state: dict, step: jax.Array, x: jax.Array) -> dict:
-        """Each network's `update` (DyKAN growth / KAN refit / identity) after a PPO update."""
-        new_state = {}
+    def update_state(self, params: dict, net_state: dict, step: jax.Array, x: jax.Array):
+        """Each network's `update` (DyKAN growth / KAN refit / identity) after an optimiser step.
+
+        Returns (params, net_state): a KAN refit rewrites its spline coefficients (params)
+        to fit the moved grid, so the returned params must replace the old ones."""
+        new_params, new_state = dict(params), {}
         for role in ROLES:
             variables = {"params": params[role], **net_state[role]}
             updated = dict(self.network(role).update(variables, step, x))
-            updated.pop("params", None)
+            new_params[role] = updated.pop("params")
             new_state[role] = updated
-        return new_state
+        return new_params, new_state
 
     def stats(self, params: dict, net_state: dict) -> dict[str, jax.Array]:
         out = {}
@@ -96,9 +99,10 @@ class ActorCritic:
 def build(config, observation_size: int, action_size: int, total_iterations: int) -> ActorCritic:
     """Networks of the configured types from the registry.
 
-    The `step` the networks' `update` sees is the number of training iterations done
-    (one `update` per iteration), so KAN refits stop at total_iterations // 2 (paper V-A:
-    grids are updated only during the first half of training)."""
+    The `step` the networks' `update` sees counts optimiser steps (num_epochs x
+    num_minibatches per training iteration), so KAN refits stop after half of the
+    run's total_iterations (paper V-A: grids are updated only during the first half of
+    training)."""
     from hiker_jax.nn import registry
 
     def overrides(name: str) -> dict:
@@ -109,7 +113,7 @@ def build(config, observation_size: int, action_size: int, total_iterations: int
                 if getattr(config, key) is not None:
                     kw[key] = getattr(config, key)
         if name.startswith("kan_qr"):
-            kw["update_until"] = total_iterations // 2
+            kw["update_until"] = total_iterations * config.num_epochs * config.num_minibatches // 2
         if name == "multi_critic":
             kw["num_heads"] = len(config.subtasks)
         return kw

@@ -8,10 +8,12 @@
      intrinsic critic) and the combined advantage A = A_e + A_i (ML-Agents' way of
      summing reward signals);
   3. num_epochs x num_minibatches Adam steps on the PPO loss, each followed by one
-     behaviour-cloning step on the actor (its own Adam, rate decaying to 0 over bc_steps)
-     and one discriminator step on the same policy minibatch and a demo batch;
-  4. each network's `update` (DyKAN grid growth / KAN refit) from the batch;
-  5. the observation normaliser absorbs this rollout (so acting and learning within one
+     behaviour-cloning step on the actor (its own Adam, rate decaying to 0 over bc_steps),
+     each network's `update` (DyKAN: Algorithm 1; KAN: grid refit from the rollout's
+     states; identity for MLPs) and one discriminator step on the same policy minibatch
+     and a demo batch. `update`'s step counts optimiser steps, as ML-Agents counts the
+     network updates Algorithm 1 runs after;
+  4. the observation normaliser absorbs this rollout (so acting and learning within one
      iteration used the same statistics).
 Metrics are sums and means the Python loop aggregates; nothing here touches the host.
 """
@@ -191,11 +193,11 @@ class Trainer:
         bc_decay = bc.bc_decay(ts.env_steps, cfg.bc_steps) if cfg.bc_strength > 0 else jnp.zeros(())
         num_mb = cfg.num_minibatches
         mb_size = (T * B) // num_mb
-        net_state = ts.net_state
+        updates_per_iteration = cfg.num_epochs * num_mb
 
         def minibatch_step(carry, inputs):
-            params, opt_state, bc_opt_state, disc_params, disc_opt_state = carry
-            mb, demo_idx, disc_key = inputs
+            params, net_state, opt_state, bc_opt_state, disc_params, disc_opt_state = carry
+            mb, demo_idx, disc_key, update_step = inputs
             grads, aux = jax.grad(self._ppo_loss, has_aux=True)(params, net_state, mb)
             aux["grad_norm"] = optax.tree.norm(grads)
             updates, opt_state = self.optimizer.update(grads, opt_state, params)
@@ -210,7 +212,9 @@ class Trainer:
                 bc_updates = jax.tree.map(lambda u: bc_decay * u, bc_updates)
                 params = dict(params, actor=optax.apply_updates(params["actor"], bc_updates))
                 aux["bc_loss"] = bc_value
-
+            # Grid update after the network update (KAN refits read the rollout's states).
+            params, net_state = agent.update_state(params, net_state, update_step, x)
+            if self.use_demos:
                 disc_grads, disc_aux = jax.grad(gail.discriminator_loss, has_aux=True)(
                     disc_params, self.discriminator, demo_x, mb["x"], disc_key,
                     cfg.gail_gradient_penalty,
@@ -220,24 +224,27 @@ class Trainer:
                 )
                 disc_params = optax.apply_updates(disc_params, disc_updates)
                 aux.update(disc_aux)
-            return (params, opt_state, bc_opt_state, disc_params, disc_opt_state), aux
+            return (params, net_state, opt_state, bc_opt_state, disc_params, disc_opt_state), aux
 
-        def epoch(carry, key):
+        def epoch(carry, inputs):
+            key, epoch_index = inputs
             perm_key, demo_key, disc_key = jax.random.split(key, 3)
             perm = jax.random.permutation(perm_key, T * B)
             mbs = jax.tree.map(lambda a: a[perm].reshape((num_mb, mb_size) + a.shape[1:]), batch)
             n_demo = demos["obs"].shape[0] if self.use_demos else 1
             demo_idx = jax.random.randint(demo_key, (num_mb, mb_size), 0, n_demo)
             disc_keys = jax.random.split(disc_key, num_mb)
-            return jax.lax.scan(minibatch_step, carry, (mbs, demo_idx, disc_keys))
+            # 1-based count of optimiser steps over the whole run
+            steps = ts.iteration * updates_per_iteration + epoch_index * num_mb + jnp.arange(1, num_mb + 1)
+            return jax.lax.scan(minibatch_step, carry, (mbs, demo_idx, disc_keys, steps))
 
-        carry = (ts.params, ts.opt_state, ts.bc_opt_state, ts.disc_params, ts.disc_opt_state)
-        carry, aux = jax.lax.scan(epoch, carry, jax.random.split(epoch_rng, cfg.num_epochs))
-        params, opt_state, bc_opt_state, disc_params, disc_opt_state = carry
+        carry = (ts.params, ts.net_state, ts.opt_state, ts.bc_opt_state, ts.disc_params, ts.disc_opt_state)
+        carry, aux = jax.lax.scan(
+            epoch, carry, (jax.random.split(epoch_rng, cfg.num_epochs), jnp.arange(cfg.num_epochs))
+        )
+        params, net_state, opt_state, bc_opt_state, disc_params, disc_opt_state = carry
 
         env_steps = ts.env_steps + T * B
-        # One grid update per iteration; its `step` counts iterations (network updates).
-        net_state = agent.update_state(params, net_state, ts.iteration + 1, x)
         obs_stats = normalize.update(stats, flat(tr.obs)) if cfg.normalize_observations else stats
 
         # Per-subtask episode statistics of the episodes that ended in this rollout.
