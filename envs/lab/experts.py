@@ -39,11 +39,10 @@ env.subtasks (right for the chains (1, 3, 5, 7), (2, 4, 6) and single subtasks; 
 seven it would go on to the next one), and its "done" tests have no memory. Use the
 stateful form for demonstrations and evaluation.
 
-Push (6): the scene's fingers touch only the rack's handle, not its body, and a push on
-the handle tips the rack, so the expert holds the handle and slides the rack along the
-belt 8 mm above it, then sets it down at the conveyor end (see
-/work/coord/scene_requests.md). Pick & Insert (5) uses the rack's outer hole next to the
-designated one: at the designated hole a closed finger overlaps the rack's handle.
+Push (6): the expert holds the rack's handle and slides the rack along the belt (rack
+friction 0.5) to the conveyor end. A push with closed fingers on the handle's end
+(tasks.PUSH_OFFSET) is possible but laterally unstable: the rack yaws off the fingers
+(measured: 0 of 20 episodes with a feedback push on S at 0.5 cm noise).
 """
 from __future__ import annotations
 
@@ -65,7 +64,11 @@ DRAWER_HANDLE, COVER, DOOR_HANDLE, RACK_HANDLE, VIAL, BUTTON = range(6)
 # The object each manipulation acts on.
 MANIP_OBJECT = np.array([DRAWER_HANDLE, COVER, DOOR_HANDLE, RACK_HANDLE, VIAL, RACK_HANDLE, BUTTON])
 VIAL_GRASP_ABOVE = 0.035  # m, the grip point this far above the vial's centre
-INSERT_HOLE = 0  # index into RACK_HOLES_LOCAL: outer hole of the -y row, -x end
+# Long axis and half length of each graspable object (drawer handle, cover, door handle,
+# rack handle, vial): a held object may slide along it.
+GRASP_AXIS = np.array([[1, 0, 0], [1, 0, 0], [0, 0, 1], [1, 0, 0], [0, 0, 1]], np.float32)
+GRASP_HALF_LENGTH = np.array([0.055, 0.08, 0.055, 0.05, 0.045], np.float32)
+INSERT_HOLE = 1  # index into RACK_HOLES_LOCAL: the designated hole (scene rack_hole site)
 
 
 @struct.dataclass
@@ -137,7 +140,9 @@ class _Map:
     self.door_angle0 = float(np.arctan2(handle0[1], handle0[0]))  # hinge axis is -z
     self.door_range = env.thresholds.door_range
     self.rack_inside_handle = (np.asarray(s.rack_inside) + np.asarray(s.rack_handle_local)).astype(np.float32)
-    # vial centre in each hole, relative to the designated hole's (rack unrotated)
+    # vial centre in each hole, relative to the designated hole's (rack unrotated). At the
+    # designated hole a closed finger brushes the rack's handle on the way down (the outer
+    # hole next to it, index 0, avoids that; both measured 20/20 at 0.5 cm)
     holes = np.concatenate([RACK_HOLES_LOCAL, np.zeros((8, 1), np.float32)], -1)
     self.holes_from_designated = (holes - np.asarray(s.rack_hole_local)[None] * [1, 1, 0]).astype(np.float32)
     self.cabinet_top = s.cabinet_top
@@ -148,6 +153,11 @@ class _Map:
     self.drag = s.control.drag
     w = lambda body: float(m.body(body).mass[0]) * GRAVITY / (s.hand_mass * s.control.accel_scale)
     self.ff_vial, self.ff_cover, self.ff_rack = w("vial"), w("cover"), w("rack")
+    # sliding friction of the rack (with the vial) on the cabinet top / belt, as an action
+    belt = [i for i in range(m.npair) if {m.pair_geom1[i], m.pair_geom2[i]} ==
+            {m.geom("rack_base").id, m.geom("cabinet_top").id}]
+    mu = float(m.pair_friction[belt[0], 0]) if belt else 1.0
+    self.ff_rack_slide = mu * (self.ff_rack + self.ff_vial)
     self.pad_half = np.asarray(s.unpacking_pad_half, np.float32)
     self.pad_xy_tol = env.thresholds.pad_xy_tol
     # finger-reach boxes around the objects the fingers can touch (half x, half y, top above
@@ -171,12 +181,12 @@ def _rel(obs, name):
   return v[..., :1] * v[..., 1:4]
 
 
-def _grasp_command(dist, est: Estimate, close_tol, keep_tol):
+def _grasp_command(dist, near, est: Estimate, close_tol):
   """+1 open / -1 close: close when at the grasp point and slow; keep closed while the
-  object stays between the fingers; reopen if the fingers shut on nothing."""
+  object stays between the fingers (`near`); reopen if the fingers shut on nothing."""
   slow = jnp.linalg.norm(est.vel) < 0.05
   shut_on_nothing = (est.opening < 0.04) & (jnp.max(est.force) < 0.05)
-  keep = (est.closed > 0.5) & (dist < keep_tol) & ~shut_on_nothing
+  keep = (est.closed > 0.5) & near & ~shut_on_nothing
   close = (est.closed < 0.5) & (dist < close_tol) & slow
   return jnp.where(keep | close, -1.0, 1.0)
 
@@ -242,15 +252,28 @@ class ScriptedPolicy:
     idx = jnp.arange(1, 8, dtype=jnp.int32)
     return jnp.min(jnp.where(done, 8, idx)).astype(jnp.int32)
 
+  def _grasp_points(self, est: Estimate):
+    """(5, 3) where the grip point goes to grasp drawer handle, cover, door handle, rack
+    handle, vial."""
+    return est.objects.at[VIAL].add(jnp.array([0.0, 0.0, VIAL_GRASP_ABOVE]))[:BUTTON]
+
+  def _between_fingers(self, est: Estimate):
+    """(5,) bool: the object can be between the fingers: off the grip point by less than
+    keep_tol across its long axis and by less than its half length along it (a grasp may
+    slide along a bar)."""
+    d = self._grasp_points(est) - est.grip[None]
+    axis = jnp.asarray(GRASP_AXIS)
+    along = jnp.abs(jnp.sum(d * axis, -1))
+    across = jnp.linalg.norm(d - jnp.sum(d * axis, -1, keepdims=True) * axis, axis=-1)
+    return (across < self.g.keep_tol) & (along < jnp.asarray(GRASP_HALF_LENGTH)), across
+
   def _held(self, est: Estimate, done):
     """(holding, manipulation of the held object)."""
-    grasp_points = est.objects.at[VIAL].add(jnp.array([0.0, 0.0, VIAL_GRASP_ABOVE]))[:BUTTON]
-    dist = jnp.linalg.norm(grasp_points - est.grip[None], axis=-1)
-    which = jnp.argmin(dist)
-    holding = (est.closed > 0.5) & (jnp.max(est.force) > 0.15) & (est.opening > 0.03) & (
-        dist[which] < self.g.keep_tol)
+    near, across = self._between_fingers(est)
+    which = jnp.argmin(jnp.where(near, across, jnp.inf))
+    holding = (est.closed > 0.5) & (jnp.max(est.force) > 0.15) & (est.opening > 0.03) & jnp.any(near)
     manip = jnp.array([1, 2, 3, 4, 5], jnp.int32)[which]
-    manip = jnp.where((manip == 4) & done[4], 6, manip)  # rack with the vial in it: Push
+    manip = jnp.where((manip == 4) & done[4], 6, manip)  # the rack with the vial in it: Push
     return holding, manip
 
   # ---------------------------------------------------------------- public API
@@ -360,10 +383,12 @@ class ScriptedPolicy:
     return est.grip
 
   # Each plan: (target (3,), gripper command (), vmax (), feed-forward acceleration (3,)).
-  def _grasp_plan(self, est, point, ff_hold=0.0):
+  def _grasp_plan(self, est, obj):
+    """Approach object `obj` (index < BUTTON) on the funnel and close on it."""
     g = self.g
+    point = self._grasp_points(est)[obj]
     dist = jnp.linalg.norm(point - est.grip)
-    cmd = _grasp_command(dist, est, g.close_tol + 1.5 * self.sigma, g.keep_tol)
+    cmd = _grasp_command(dist, self._between_fingers(est)[0][obj], est, g.close_tol + 1.5 * self.sigma)
     target = self._approach(est, point)
     vmax = jnp.where(dist < 0.05, g.v_fine, g.v_travel)
     return target, cmd, vmax, jnp.zeros(3)
@@ -371,7 +396,7 @@ class ScriptedPolicy:
   def _pull(self, est, holding):
     mp, g = self.map, self.g
     h = est.objects[DRAWER_HANDLE]
-    approach = self._grasp_plan(est, h)
+    approach = self._grasp_plan(est, DRAWER_HANDLE)
     finished = est.drawer_frac >= 0.985
     # pull along the drawer axis to 3 cm beyond full travel (the joint limit stops it)
     open_point = jnp.asarray(mp.drawer_handle_closed) + jnp.asarray(mp.drawer_axis) * (mp.drawer_travel + 0.03)
@@ -384,7 +409,7 @@ class ScriptedPolicy:
   def _pick_drop(self, est, holding):
     mp, g = self.map, self.g
     c = est.objects[COVER]
-    approach = self._grasp_plan(est, c)
+    approach = self._grasp_plan(est, COVER)
     goal = jnp.asarray(mp.cover_goal)
     carry_z = goal[2] + 0.05
     xy = jnp.linalg.norm(goal[:2] - c[:2])
@@ -400,7 +425,7 @@ class ScriptedPolicy:
   def _rotate_open(self, est, holding):
     mp, g = self.map, self.g
     h = est.objects[DOOR_HANDLE]
-    approach = self._grasp_plan(est, h)
+    approach = self._grasp_plan(est, DOOR_HANDLE)
     finished = est.door_frac >= 0.94
     ahead = est.door_angle - 0.2  # the door opens as the handle angle decreases (hinge axis -z)
     arc = jnp.asarray(mp.hinge[:2]) + mp.door_radius * jnp.array([jnp.cos(ahead), jnp.sin(ahead)])
@@ -412,7 +437,7 @@ class ScriptedPolicy:
   def _pick_place(self, est, holding):
     mp, g = self.map, self.g
     r = est.objects[RACK_HANDLE]
-    approach = self._grasp_plan(est, r)
+    approach = self._grasp_plan(est, RACK_HANDLE)
     goal = jnp.asarray(mp.rack_goal)
     z_high = goal[2] + 0.03
     inside_z = mp.rack_inside_handle[2]
@@ -438,7 +463,7 @@ class ScriptedPolicy:
   def _pick_insert(self, est, holding):
     mp, g = self.map, self.g
     v = est.objects[VIAL]
-    approach = self._grasp_plan(est, v + jnp.array([0.0, 0.0, VIAL_GRASP_ABOVE]))
+    approach = self._grasp_plan(est, VIAL)
     hole = est.hole
     carry_z = hole[2] + 0.12  # vial bottom 2 cm above the rack's bars
     e = hole[:2] - v[:2]
@@ -455,20 +480,27 @@ class ScriptedPolicy:
     return _select(holding, plan, approach)
 
   def _push(self, est, holding):
+    """Hold the rack's handle and slide the rack along the belt to the conveyor end."""
     mp, g = self.map, self.g
     r = est.objects[RACK_HANDLE]
-    approach = self._grasp_plan(est, r)
+    approach = self._grasp_plan(est, RACK_HANDLE)
     goal = jnp.asarray(mp.conveyor_goal)
     xy = jnp.linalg.norm(goal[:2] - r[:2])
-    z = goal[2] + jnp.where(xy > 0.01, 0.008, 0.002)
-    finished = (xy < 0.008 + self.sigma) & (jnp.abs(r[2] - goal[2]) < 0.006 + self.sigma)
-    obj_target = jnp.array([goal[0], goal[1], z])
+    finished = xy < 0.004 + self.sigma
+    obj_target = jnp.array([goal[0] + 0.002, goal[1], goal[2]])
     target = jnp.where(finished, est.grip, est.grip + obj_target - r)
-    ff = jnp.array([0.0, 0.0, mp.ff_rack + mp.ff_vial])
-    plan = (target, jnp.where(finished, 1.0, -1.0), jnp.float32(0.12), ff)
+    vmax = jnp.where(xy < 0.03, 0.05, 0.12)
+    # feed-forward: the rack's sliding friction, along the way to the goal, fading out in
+    # the last 5 mm so that the rack stops there
+    e = goal[:2] - r[:2]
+    push = mp.ff_rack_slide * jnp.clip(xy / 0.005, 0.0, 1.0) * e / jnp.maximum(xy, 1e-6)
+    ff = jnp.where(finished, jnp.zeros(3), jnp.array([push[0], push[1], 0.0]))
+    plan = (target, jnp.where(finished, 1.0, -1.0), vmax, ff)
     return _select(holding, plan, approach)
 
   def _button(self, est):
+    """Press the button with closed fingers (closed once near it, so that they never
+    drag anything along on the way)."""
     g = self.g
     b = est.objects[BUTTON]
     touch = b + jnp.array([0.0, 0.0, 0.03])  # closed fingers touch the sphere ~2.5 cm above its top
@@ -476,8 +508,9 @@ class ScriptedPolicy:
     pressing = (xy < 0.008 + 1.5 * self.sigma) & (est.grip[2] < touch[2] + 0.015)
     target = jnp.where(pressing, jnp.array([b[0], b[1], est.grip[2]]), self._approach(est, touch))
     ff = jnp.where(pressing, jnp.array([0.0, 0.0, -0.8]), jnp.zeros(3))
-    vmax = jnp.where(jnp.linalg.norm(touch - est.grip) < 0.05, g.v_fine, g.v_travel)
-    return target, jnp.float32(-1.0), vmax, ff
+    near = jnp.linalg.norm(touch - est.grip) < 0.08
+    vmax = jnp.where(near, g.v_fine, g.v_travel)
+    return target, jnp.where(near, -1.0, 1.0), vmax, ff
 
   def _return(self, est):
     return est.home, jnp.float32(1.0), jnp.float32(self.g.v_travel), jnp.zeros(3)

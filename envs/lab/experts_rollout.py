@@ -1,4 +1,4 @@
-"""Batched expert rollouts: one jitted, vmapped lax.scan to the episode cap, with every
+"""Batched expert rollouts: one jitted, vmapped lax.while_loop to the episode cap, with every
 world frozen from the step its episode ends (per-world done masking). Shared by the
 tests, the demonstration recorder (demos.py) and bench/experts.py; MJX or C MuJoCo.
 
@@ -7,7 +7,7 @@ tests, the demonstration recorder (demos.py) and bench/experts.py; MJX or C MuJo
 """
 from __future__ import annotations
 
-from typing import Callable, Optional
+from typing import Callable, Optional, Sequence
 
 import jax
 import jax.numpy as jnp
@@ -15,18 +15,34 @@ import jax.numpy as jnp
 from envs.lab.experts import ScriptedPolicy
 
 
-def make_rollout(env, policy: ScriptedPolicy, steps: Optional[int] = None, record: bool = False
+def mixed_reset(envs: Sequence) -> Callable[[jax.Array, jax.Array], object]:
+  """reset(keys (n, 2), which (n,) int32) -> batched State: world i starts as
+  envs[which[i]].reset(keys[i]). The envs must share one scene and step (e.g. LabEnv
+  skill episodes of different subtasks, or long-horizon episodes of different cases), so
+  one compiled rollout covers them all; under vmap every branch runs (only at reset)."""
+  branches = [e.reset for e in envs]
+  return jax.vmap(lambda k, i: jax.lax.switch(i, branches, k))
+
+
+def make_rollout(env, policy: ScriptedPolicy, steps: Optional[int] = None, record: bool = False,
+                 reset: Optional[Callable[[jax.Array], object]] = None
                  ) -> Callable[[jax.Array], dict]:
   """Returns run(keys (n, 2)) -> dict, jitted:
     success (n,) bool    the episode met its goal (env metrics["success"])
     length (n,) int32    env steps until done (the cap if never done)
     subtask (n,) int32   info["subtask"] at reset (skill) / the case's first manipulation
-  and with record=True, per step t < steps (time-major):
-    obs (T, n, OBS_SIZE) float32, action (T, n, 4) float32,
-    manip (T, n) int32 the manipulation the expert acted on, valid (T, n) bool (t < length).
-  steps defaults to env.max_steps (the episode cap)."""
+  and with record=True, per step t < steps (time-major, zero past an episode's end):
+    obs (T, n, OBS_SIZE) float32   the noisy S the expert acted on
+    action (T, n, 4) float32
+    manip (T, n) int32             the manipulation the expert acted on (1..7)
+    pointer (T, n) int32           info["subtask"] of that step (long horizon: the scene's
+                                   progress; skill episodes: the episode's subtask)
+    valid (T, n) bool              t < length
+  steps defaults to env.max_steps (the episode cap). The loop is a lax.while_loop that
+  stops early once every world is done (same result as running to the cap).
+  reset: keys (n, 2) -> batched start State (default vmap(env.reset)); env.step steps it."""
   steps = env.max_steps if steps is None else int(steps)
-  reset = jax.vmap(env.reset)
+  reset = jax.vmap(env.reset) if reset is None else reset
   env_step = jax.vmap(env.step)
   act = jax.vmap(policy.act)
   init = jax.vmap(policy.init)
@@ -35,25 +51,41 @@ def make_rollout(env, policy: ScriptedPolicy, steps: Optional[int] = None, recor
     state = reset(keys)
     es = init(state)
     n = keys.shape[0]
-    carry0 = (state, es, jnp.zeros(n, bool), jnp.zeros(n, bool), jnp.zeros(n, jnp.int32))
+    rec = None
+    if record:
+      rec = dict(obs=jnp.zeros((steps, n, env.observation_size), jnp.float32),
+                 action=jnp.zeros((steps, n, env.action_size), jnp.float32),
+                 manip=jnp.zeros((steps, n), jnp.int32), pointer=jnp.zeros((steps, n), jnp.int32),
+                 valid=jnp.zeros((steps, n), bool))
+    carry0 = (jnp.int32(0), state, es, jnp.zeros(n, bool), jnp.zeros(n, bool), jnp.zeros(n, jnp.int32), rec)
 
-    def body(carry, _):
-      state, es, done, success, length = carry
+    def cond(carry):
+      t, _, _, done, _, _, _ = carry
+      return (t < steps) & ~jnp.all(done)
+
+    def body(carry):
+      t, state, es, done, success, length, rec = carry
       action, es_next, manip = act(state.obs, es)
       nxt = env_step(state, action)
       keep = lambda old, new: jnp.where(done.reshape(done.shape + (1,) * (new.ndim - 1)), old, new)
-      out = (state.obs, action, manip, ~done) if record else None
+      if record:
+        live = ~done
+        rec = dict(obs=rec["obs"].at[t].set(jnp.where(live[:, None], state.obs, 0.0)),
+                   action=rec["action"].at[t].set(jnp.where(live[:, None], action, 0.0)),
+                   manip=rec["manip"].at[t].set(jnp.where(live, manip, 0)),
+                   pointer=rec["pointer"].at[t].set(jnp.where(live, state.info["subtask"], 0)),
+                   valid=rec["valid"].at[t].set(live))
       state = jax.tree.map(keep, state, nxt)
       es = jax.tree.map(keep, es, es_next)
       success = success | (~done & (nxt.metrics["success"] > 0))
       length = length + (~done).astype(jnp.int32)
       done = done | (nxt.done > 0)
-      return (state, es, done, success, length), out
+      return (t + 1, state, es, done, success, length, rec)
 
-    (state, es, done, success, length), rec = jax.lax.scan(body, carry0, None, length=steps)
-    out = dict(success=success, length=length, subtask=carry0[0].info["subtask"])
+    t, state, es, done, success, length, rec = jax.lax.while_loop(cond, body, carry0)
+    out = dict(success=success, length=length, subtask=carry0[1].info["subtask"])
     if record:
-      out.update(obs=rec[0], action=rec[1], manip=rec[2], valid=rec[3])
+      out.update(rec)
     return out
 
   return jax.jit(run)

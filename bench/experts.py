@@ -1,0 +1,113 @@
+"""Benchmark: success of the scripted experts (envs/lab/experts.py).
+
+Cells: each manipulation's expert on its skill episodes (subtasks 1..7) and the
+long-horizon expert on evaluation cases 1..7, at each noise level. Per noise level two
+jitted, vmapped rollouts (lax.while_loop to the episode cap, per-world done masking):
+one for all seven subtasks (worlds i -> subtask 1 + i % 7) and one for all seven cases,
+so --episodes N gives exactly N episodes per cell. Prints the tables (success %, mean
+decisions of the successful episodes), wall times (compile and run), writes JSON.
+
+    python bench/experts.py --episodes 1000 --json out/experts.json           # GPU, MJX
+    python bench/experts.py --episodes 4 --backend mujoco --noise 0.5         # CPU smoke
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from envs.lab import LabEnv
+from envs.lab.experts import scripted_policy
+from envs.lab.experts_rollout import make_rollout, mixed_reset
+
+GROUPS = (1, 2, 3, 4, 5, 6, 7)
+
+
+def run_cells(kind: str, noise: float, episodes: int, backend: str, seed: int) -> dict:
+  """kind 'subtask' or 'case': success per group at one noise level, one compiled rollout."""
+  if kind == "subtask":
+    envs = [LabEnv(subtasks=(g,), noise_cm=noise, backend=backend) for g in GROUPS]
+  else:
+    envs = [LabEnv(case=g, noise_cm=noise, backend=backend) for g in GROUPS]
+  env = envs[0]
+  n = episodes * len(GROUPS)
+  which = jnp.arange(n, dtype=jnp.int32) % len(GROUPS)
+  reset = mixed_reset(envs)
+  run = make_rollout(env, scripted_policy(env), reset=lambda keys: reset(keys, which))
+  keys = jax.random.split(jax.random.fold_in(jax.random.PRNGKey(seed), int(noise * 100)), n)
+  t0 = time.perf_counter()
+  compiled = run.lower(keys).compile()
+  compile_s = time.perf_counter() - t0
+  t0 = time.perf_counter()
+  out = jax.device_get(compiled(keys))
+  wall = time.perf_counter() - t0
+  which = np.asarray(which)
+  cells = {}
+  for i, g in enumerate(GROUPS):
+    mine = which == i
+    ok = out["success"][mine]
+    lengths = out["length"][mine][ok]
+    cells[str(g)] = dict(episodes=int(mine.sum()), success=float(ok.mean()),
+                         mean_decisions=float(lengths.mean()) if ok.any() else None,
+                         max_decisions=int(out["length"][mine].max()))
+  return dict(kind=kind, noise_cm=noise, cells=cells, compile_s=compile_s, wall_s=wall,
+              worlds=n, env_steps=int(out["length"].sum()))
+
+
+def table(results, kind, noises):
+  label = "manipulation" if kind == "subtask" else "case"
+  head = f"{label:>12} | " + " | ".join(f"{n:>4.1f} cm" for n in noises)
+  lines = [head, "-" * len(head)]
+  for g in GROUPS:
+    row = []
+    for n in noises:
+      c = results[(kind, n)]["cells"][str(g)]
+      row.append(f"{100 * c['success']:6.1f}%")
+    lines.append(f"{g:>12} | " + " | ".join(row))
+  return "\n".join(lines)
+
+
+def main():
+  ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+  ap.add_argument("--episodes", type=int, default=1000, help="episodes per cell")
+  ap.add_argument("--noise", type=float, nargs="+", default=[0.5, 1.0, 1.5, 2.0], help="noise levels, cm")
+  ap.add_argument("--backend", default="mjx", choices=("mjx", "mujoco"))
+  ap.add_argument("--only", choices=("subtask", "case"), default=None, help="run one table only")
+  ap.add_argument("--seed", type=int, default=0)
+  ap.add_argument("--json", default=None, help="write results here")
+  args = ap.parse_args()
+  kinds = ("subtask", "case") if args.only is None else (args.only,)
+  results = {}
+  t_all = time.perf_counter()
+  for kind in kinds:
+    for n in args.noise:
+      r = run_cells(kind, n, args.episodes, args.backend, args.seed)
+      results[(kind, n)] = r
+      print(f"[{kind} noise {n} cm] {r['worlds']} worlds: compile {r['compile_s']:.1f} s, run {r['wall_s']:.1f} s, "
+            f"{r['env_steps'] / r['wall_s']:.0f} env steps/s", flush=True)
+  total = time.perf_counter() - t_all
+  device = jax.devices()[0]
+  print(f"\nbackend {args.backend}, device {device.device_kind}, {args.episodes} episodes per cell, "
+        f"total wall {total:.1f} s")
+  for kind in kinds:
+    title = ("skill episodes: success of each manipulation's expert" if kind == "subtask"
+             else "long horizon: success of the chaining expert per evaluation case")
+    print(f"\n{title}\n{table(results, kind, args.noise)}")
+  if args.json:
+    os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
+    payload = dict(backend=args.backend, device=device.device_kind, platform=platform.platform(),
+                   episodes_per_cell=args.episodes, seed=args.seed, total_wall_s=total,
+                   results=[results[k] for k in results])
+    with open(args.json, "w") as f:
+      json.dump(payload, f, indent=1)
+    print(f"\nwrote {args.json}")
+
+
+if __name__ == "__main__":
+  main()
