@@ -25,9 +25,11 @@ class Script:
     return self.env.facts(self.state)
 
   def go(self, target, grip, n=60, tol=0.005, gain=8.0):
+    """Servo toward target (3,) or target(facts) (re-read every step) with the gripper
+    command held."""
     for _ in range(n):
       f = self.f
-      err = np.asarray(target) - np.asarray(f.grip)
+      err = np.asarray(target(f) if callable(target) else target) - np.asarray(f.grip)
       if np.linalg.norm(err) < tol and np.linalg.norm(np.asarray(f.grip_vel)) < 0.05:
         break
       a = np.clip(gain * err - 0.3 * np.asarray(f.grip_vel), -1, 1)
@@ -73,9 +75,11 @@ def _run(subtask, seed=0):
   elif subtask == 5:  # vial out of the holder, over the target hole, down to its bottom
     v = np.asarray(s.f.vial)
     s.go(v + [0, 0, 0.12], OPEN); s.go(v + [0, 0, 0.04], OPEN); s.hold(CLOSE, 5); s.go(v + [0, 0, 0.55], CLOSE)
-    g = np.asarray(s.f.rack_hole)
-    s.go(g + [0, 0, 0.17], CLOSE); s.go(g + [0, 0, 0.045], CLOSE, 60, tol=0.003); s.hold(OPEN, 5)
-    s.go(g + [0, 0, 0.15], OPEN)
+    held = np.asarray(s.f.grip) - np.asarray(s.f.vial)  # vial in the hand, measured once
+    hole = lambda f: np.asarray(f.rack_hole) + held
+    # through the bars, release 2.5 cm above the hole's bottom (below "too high": 3 cm)
+    s.go(lambda f: hole(f) + [0, 0, 0.13], CLOSE); s.go(lambda f: hole(f) + [0, 0, 0.025], CLOSE, 60, tol=0.003)
+    s.hold(OPEN, 5); s.go(np.asarray(s.f.grip) + [0, 0, 0.1], OPEN)
   elif subtask == 6:  # push the rack by its handle's end to the conveyor end
     pp = np.asarray(tasks.push_point(sc, s.f))
     s.hold(CLOSE, 3); s.go(pp + [-0.03, 0, 0.08], CLOSE); s.go(pp + [-0.03, 0, 0], CLOSE)

@@ -34,6 +34,7 @@ from envs.lab.physics import BACKENDS, PhysicsState, make_physics
 from envs.lab.scene import load_scene
 from envs.lab.starts import build_qpos
 
+DEFAULT_SUBTASKS = (1, 3, 5, 7)  # skill model 1's chain (HIKER's dual chain)
 SUCCESS_BONUS = 1000.0
 # ROMAN's per-step shaping weights (facts file, "Rewards")
 W_APPROACH, W_GRIP, W_OBJECT, W_SUBGOAL, W_RETURN, W_PLANNER = 5e-4, 5e-4, 1e-3, 5e-3, 5e-4, 1e-3
@@ -69,7 +70,7 @@ class LabEnv(Env):
 
   def __init__(
       self,
-      subtasks: Optional[Sequence[int]] = (1, 3, 5, 7),
+      subtasks: Optional[Sequence[int]] = None,
       noise_cm: float = 0.5,
       backend: str = "mjx",
       case: Optional[int] = None,
@@ -83,15 +84,12 @@ class LabEnv(Env):
     if not isinstance(noise_cm, (int, float)) or not np.isfinite(noise_cm) or noise_cm < 0:
       raise ValueError(f"noise_cm must be a finite number >= 0 (centimetres), got {noise_cm!r}")
     if case is not None:
-      if subtasks is not None and tuple(subtasks) != (1, 3, 5, 7):
+      if subtasks is not None:
         raise ValueError("give either subtasks= (skill episodes) or case= (long horizon), not both")
       if case not in cases_mod.CASES:
         raise ValueError(f"case must be one of {cases_mod.CASES}, got {case!r}")
-      subtasks = None
     else:
-      if subtasks is None:
-        raise ValueError("give subtasks= (a non-empty tuple of 1..7) or case= (1..7)")
-      subtasks = tuple(subtasks)
+      subtasks = DEFAULT_SUBTASKS if subtasks is None else tuple(subtasks)
       if not subtasks:
         raise ValueError("subtasks is empty; give one or more of 1..7")
       bad = [s for s in subtasks if s not in tasks.SUBTASKS]

@@ -149,7 +149,8 @@
       <geom class="visual" type="capsule" fromto="-0.05 0 0.098 -0.05 0 0.17" size="0.006"/>
       <geom class="visual" type="capsule" fromto="0.05 0 0.098 0.05 0 0.17" size="0.006"/>
       <site name="rack_handle" pos="0 0 0.17" size="0.004"/>
-      <site name="rack_hole" pos="-0.0285 -0.0365 0.008" size="0.004"/>
+      <!-- target hole: front row, outer left (clear of the handle for the fingers) -->
+      <site name="rack_hole" pos="-0.0855 -0.0365 0.008" size="0.004"/>
     </body>
 
     <!-- ================= Franka-like hand ================= -->
@@ -188,19 +189,20 @@
   </worldbody>
 
   <contact>
-    <!-- fingers with what they grasp, pull or press (condim 4: torsional friction for grasps) -->
+    <!-- fingers with what they grasp, pull or press (condim 4: torsional friction for grasps;
+         the drawer handle is hooked and the button pressed: normal force only, condim 1) -->
     <pair geom1="finger_left_x" geom2="vial" condim="4" friction="1.2 1.2 0.01"/>
     <pair geom1="finger_right_x" geom2="vial" condim="4" friction="1.2 1.2 0.01"/>
     <pair geom1="finger_left" geom2="cover" condim="4" friction="1.2 1.2 0.01"/>
     <pair geom1="finger_right" geom2="cover" condim="4" friction="1.2 1.2 0.01"/>
     <pair geom1="finger_left" geom2="rack_handle" condim="4" friction="1.2 1.2 0.01"/>
     <pair geom1="finger_right" geom2="rack_handle" condim="4" friction="1.2 1.2 0.01"/>
-    <pair geom1="finger_left" geom2="drawer_handle" condim="4" friction="1.2 1.2 0.01"/>
-    <pair geom1="finger_right" geom2="drawer_handle" condim="4" friction="1.2 1.2 0.01"/>
+    <pair condim="1" geom1="finger_left" geom2="drawer_handle"/>
+    <pair condim="1" geom1="finger_right" geom2="drawer_handle"/>
     <pair geom1="finger_left_x" geom2="door_handle" condim="4" friction="1.2 1.2 0.01"/>
     <pair geom1="finger_right_x" geom2="door_handle" condim="4" friction="1.2 1.2 0.01"/>
-    <pair geom1="finger_left" geom2="button"/>
-    <pair geom1="finger_right" geom2="button"/>
+    <pair condim="1" geom1="finger_left" geom2="button"/>
+    <pair condim="1" geom1="finger_right" geom2="button"/>
     <!-- vial with what it stands in or on -->
     <pair class="support" geom1="vial_base" geom2="drawer_floor"/>
     <pair geom1="vial" geom2="holder_bar0"/>
@@ -215,16 +217,16 @@
     <pair geom1="vial" geom2="rack_bar_y2"/>
     <pair geom1="vial" geom2="rack_bar_y3"/>
     <pair geom1="vial" geom2="rack_bar_y4"/>
-    <pair class="support" geom1="vial" geom2="table"/>
+    <pair condim="1" class="support" geom1="vial" geom2="table"/>
     <!-- cover with the drawer floor and the machine top (unpacking pad) -->
     <pair class="support" geom1="cover" geom2="drawer_floor"/>
     <pair class="support" geom1="cover" geom2="machine_top"/>
-    <pair class="support" geom1="cover" geom2="table"/>
+    <pair condim="1" class="support" geom1="cover" geom2="table"/>
     <!-- rack with the cabinet floor, the cabinet top / conveyor (low friction: it is pushed by
          its handle, 17 cm above its base, without tipping) -->
     <pair class="support" geom1="rack_base" geom2="cabinet_floor" friction="0.5 0.5 0.005 0.0001 0.0001"/>
     <pair class="support" geom1="rack_base" geom2="cabinet_top" friction="0.5 0.5 0.005 0.0001 0.0001"/>
-    <pair class="support" geom1="rack_base" geom2="table" friction="0.5 0.5 0.005 0.0001 0.0001"/>
+    <pair condim="1" class="support" geom1="rack_base" geom2="table"/>
   </contact>
 
   <actuator>
