@@ -17,7 +17,6 @@ from typing import Optional
 # HIKER's dual chain (section IV-A).
 CHAINS: dict[str, tuple[int, ...]] = {"skill1": (1, 3, 5, 7), "skill2": (2, 4, 6)}
 DEFAULT_DEMOS = {"skill1": "envs/lab/data/chain1.npz", "skill2": "envs/lab/data/chain2.npz"}
-DEMOS_COMMAND = "python -m envs.lab.demos --subtasks {subtasks} --episodes 20 --noise 0.5 --out {path}"
 
 HIKER_HIDDEN = (16, 16, 16)  # paper V-A: three 16-wide DyKAN hidden layers
 ROMAN_HIDDEN = (256, 256, 256)  # paper V-A / ROMAN: three 256-wide hidden layers

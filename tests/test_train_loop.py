@@ -106,4 +106,4 @@ def test_missing_demo_file_names_the_path_and_the_command(tmp_path):
     with pytest.raises(FileNotFoundError) as e:
         load_lab_demos(config)
     assert str(tmp_path / "chain2.npz") in str(e.value)
-    assert "python -m envs.lab.demos --subtasks 2 4 6 --episodes 20 --noise 0.5 --out" in str(e.value)
+    assert "python -m envs.lab.demos --subtasks 2 4 6" in str(e.value)

@@ -65,21 +65,24 @@ def make_lab_env(config: configs.TrainConfig):
 
 
 def load_lab_demos(config: configs.TrainConfig) -> Demonstrations:
-    path = config.demos
-    if not os.path.exists(path):
-        command = configs.DEMOS_COMMAND.format(
-            subtasks=" ".join(map(str, config.subtasks)), path=path
-        )
-        raise FileNotFoundError(f"demonstration file {path} not found; make it with: {command}")
+    """The config's demonstration file (envs.lab.demos format), restricted to its chain.
+    A missing or malformed file raises FileNotFoundError naming the path and the command
+    that makes it."""
     from envs.lab import demos as lab_demos
 
-    data = lab_demos.load(path)
-    get = (lambda k: data[k]) if isinstance(data, dict) else (lambda k: getattr(data, k))
+    try:
+        data = lab_demos.load(config.demos)
+    except lab_demos.DemoFileError as e:
+        raise FileNotFoundError(str(e)) from None
+    keep = np.isin(np.asarray(data.subtask), np.asarray(config.subtasks))
+    starts = np.asarray(data.episode_start, bool)[keep]
+    if keep.any():
+        starts[0] = True
     return Demonstrations(
-        obs=np.asarray(get("obs"), np.float32),
-        actions=np.asarray(get("actions"), np.float32),
-        subtask=np.asarray(get("subtask"), np.int32),
-        episode_start=np.asarray(get("episode_start"), bool),
+        obs=np.asarray(data.obs, np.float32)[keep],
+        actions=np.asarray(data.actions, np.float32)[keep],
+        subtask=np.asarray(data.subtask, np.int32)[keep],
+        episode_start=starts,
     )
 
 
