@@ -1,9 +1,142 @@
-"""Evaluation CLI: `python evaluate.py --noise 2.0`.
+"""Evaluation CLI: the paper's long-horizon table (Fig. 6).
 
-NOT YET THERE: the planner, shipped checkpoints and the evaluation table are issue 6. This
-file exits with an error until it lands, rather than printing invented numbers.
+    python evaluate.py --noise 2.0                                   # shipped HIKER, cases 1..7
+    python evaluate.py --noise 0.5 1.0 1.5 2.0 --method hiker roman expert --json table.json --png fig6.png
+    python evaluate.py --noise 0.5 --cases 1 3 7 --episodes 100 --checkpoint runs/planner_seed0
+
+Each (method, noise, case) cell runs `--episodes` episodes as one jitted vmapped rollout
+(default 1,000, as the paper). Without an accelerator --backend auto uses C MuJoCo (and
+says so): it works, slowly; lower --episodes there. Prints the table (rows method x noise,
+columns Case 1..7, success %), and writes the JSON (--json) and heat map (--png) asked for.
 """
+from __future__ import annotations
+
+import argparse
+import math
+import os
 import sys
+import time
+
+PROG = "evaluate.py"
+BACKENDS = ("auto", "mjx", "mujoco")
+
+
+def _noise(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"noise {text!r} is not a number; give centimetres >= 0, e.g. 0.5 1.0 1.5 2.0")
+    if not math.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f"noise {text!r} must be a finite number >= 0 (cm), e.g. 0.5 1.0 1.5 2.0")
+    return value
+
+
+def _cases(text: str) -> list[int]:
+    out = []
+    try:
+        for part in text.split(","):
+            if "-" in part:
+                lo, hi = (int(x) for x in part.split("-", 1))
+                out.extend(range(lo, hi + 1))
+            else:
+                out.append(int(part))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"case {text!r} is malformed; valid cases are 1..7, e.g. 1 3 7 or 1-7")
+    bad = [c for c in out if c not in range(1, 8)]
+    if bad or not out:
+        raise argparse.ArgumentTypeError(f"case {text!r} outside 1..7; valid cases are 1..7, e.g. 1 3 7 or 1-7")
+    return out
+
+
+def _episodes(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"episodes {text!r} is not an integer >= 1")
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"episodes {value} must be >= 1")
+    return value
+
+
+def _parser() -> argparse.ArgumentParser:
+    from hiker_jax.evaluation import DEFAULT_CHECKPOINTS, METHODS
+
+    p = argparse.ArgumentParser(prog=PROG, description="Long-horizon success table of HIKER / ROMAN / the scripted expert.")
+    p.add_argument("--noise", type=_noise, nargs="+", required=True, metavar="CM",
+                   help="noise levels in cm (the paper: 0.5 1.0 1.5 2.0)")
+    p.add_argument("--cases", type=_cases, nargs="+", default=[[1, 2, 3, 4, 5, 6, 7]], metavar="C",
+                   help="cases 1..7, e.g. 1 3 7 or 1-7 (default all)")
+    p.add_argument("--episodes", type=_episodes, default=1000, help="episodes per cell (default 1000)")
+    p.add_argument("--method", nargs="+", choices=METHODS, default=["hiker"], help="default: hiker")
+    p.add_argument("--checkpoint", metavar="DIR",
+                   help=f"hierarchy directory of the (single) learned method; default "
+                   f"{DEFAULT_CHECKPOINTS['hiker']} / {DEFAULT_CHECKPOINTS['roman']}")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", metavar="FILE", help="write the results as JSON")
+    p.add_argument("--png", metavar="FILE", help="write a Fig. 6-like heat map")
+    p.add_argument("--backend", choices=BACKENDS, default="auto",
+                   help="auto: mjx on an accelerator, C MuJoCo on CPU")
+    p.add_argument("--chunk", type=_episodes, default=100, help="decisions per jitted call (progress granularity)")
+    p.add_argument("--no-progress", action="store_true")
+    return p
+
+
+def main(argv=None) -> int:
+    parser = _parser()
+    args = parser.parse_args(argv)
+    methods = list(dict.fromkeys(args.method))
+    cases = sorted(set(c for group in args.cases for c in group))
+    noises = list(dict.fromkeys(args.noise))
+    learned = [m for m in methods if m != "expert"]
+    if args.checkpoint and len(learned) != 1:
+        parser.error(f"--checkpoint DIR names one hierarchy; give exactly one of hiker, roman with it "
+                     f"(got methods {', '.join(methods)})")
+
+    import jax
+
+    from hiker_jax import evaluation, policy_io
+
+    hierarchies = {}
+    for m in learned:
+        path = args.checkpoint or evaluation.DEFAULT_CHECKPOINTS[m]
+        try:
+            hierarchies[m] = evaluation.load_method(m, path)
+        except policy_io.PolicyLoadError as e:
+            print(f"{PROG}: error: {e}", file=sys.stderr)
+            return 2
+        if hierarchies[m].mixing != m:
+            print(f"{PROG}: error: {path} holds a {hierarchies[m].mixing} hierarchy, not {m}", file=sys.stderr)
+            return 2
+
+    backend = args.backend
+    on_accel = jax.default_backend() != "cpu"
+    if backend == "auto":
+        backend = "mjx" if on_accel else "mujoco"
+        if not on_accel:
+            print(f"{PROG}: no accelerator, using the C MuJoCo backend (slow; lower --episodes)", flush=True)
+    t0 = time.perf_counter()
+    cells = evaluation.evaluate(methods, noises, cases, args.episodes, backend, seed=args.seed,
+                                chunk=args.chunk, progress=not args.no_progress, hierarchies=hierarchies)
+    wall = time.perf_counter() - t0
+    print(evaluation.format_table(cells))
+    device = jax.devices()[0]
+    print(f"wall time {wall:.1f} s on {device.device_kind} ({device.platform}), backend {backend}")
+    if args.json:
+        meta = dict(
+            command=" ".join(["python", PROG] + list(sys.argv[1:] if argv is None else argv)),
+            methods=methods, noises=noises, cases=cases, episodes=args.episodes, seed=args.seed,
+            backend=backend, device=f"{device.device_kind} ({device.platform})", wall_s=wall,
+            checkpoints={m: os.path.abspath(h.source) for m, h in hierarchies.items()},
+            seeds="cell (case, noise) uses fold_in(fold_in(PRNGKey(seed), case), round(1000 * noise)), "
+            "shared by all methods",
+        )
+        evaluation.write_json(cells, args.json, meta)
+        print(f"wrote {args.json}")
+    if args.png:
+        evaluation.plot_heatmap(cells, args.png)
+        print(f"wrote {args.png}")
+    return 0
+
 
 if __name__ == "__main__":
-    sys.exit("evaluate.py: evaluation is not implemented yet (issue 6).")
+    sys.exit(main())

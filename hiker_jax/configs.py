@@ -31,6 +31,11 @@ class TrainConfig:
     noise_cm: float = 0.5
     backend: str = "auto"  # auto: "mjx" on an accelerator, "mujoco" (C MuJoCo) on CPU
     demos: str = DEFAULT_DEMOS["skill1"]
+    # --- hierarchy (planner configs only; see hiker_jax/hierarchy.py) -------------------
+    mixing: str = ""  # "hiker" (2 softmax weights) or "roman" (7 weights); "" = a skill
+    cases: tuple[int, ...] = ()  # long-horizon cases drawn per episode (planners)
+    skill_runs: tuple[str, ...] = ()  # frozen skills' run dirs, in the planner's output order
+    skill_network: str = ""  # actor network the skills must have ("" = any)
     # --- networks (names from hiker_jax.nn.registry.NAMES) -----------------------------
     actor_network: str = "dykan"
     critic_network: str = "dykan"
@@ -76,6 +81,10 @@ class TrainConfig:
         return self.name.split("_", 1)[0]
 
     @property
+    def is_planner(self) -> bool:
+        return bool(self.mixing)
+
+    @property
     def dual_chain(self) -> bool:
         return self.chain in CHAINS
 
@@ -119,11 +128,40 @@ def _fig4_variants(chain: str) -> dict[str, TrainConfig]:
     return {f"{chain}_{v}": _variant(chain, name=f"{chain}_{v}", **f) for v, f in variants.items()}
 
 
+# The hierarchy (paper IV-A, V-C): planners over frozen skills, and ROMAN's baseline.
+MIXINGS: dict[str, int] = {"hiker": 2, "roman": 7}  # mixing -> number of skills
+ALL_CASES = (1, 2, 3, 4, 5, 6, 7)
+PLANNER_DEMOS = "envs/lab/data/planner.npz"  # python -m envs.lab.demos --cases 1 2 3 4 5 6 7 ...
+
+
+def _hierarchy_configs() -> dict[str, TrainConfig]:
+    mlp = dict(actor_network="mlp", critic_network="mlp", hidden=ROMAN_HIDDEN, grid_step=None)
+    # Planners: MLP 3 x 256 (paper V-C: "the same hidden layers" as ROMAN's planner) on the
+    # long-horizon task over all cases, with the planner's progress reward. ROMAN trained its
+    # planner 240 M steps with behaviour cloning for the first 2.4 M (facts file).
+    planner = dict(subtasks=ALL_CASES, cases=ALL_CASES, demos=PLANNER_DEMOS,
+                   total_env_steps=240_000_000, bc_steps=2_400_000, **mlp)
+    out = {
+        "planner": TrainConfig(name="planner", mixing="hiker", skill_network="dykan",
+                               skill_runs=("runs/skill1_seed0", "runs/skill2_seed0"), **planner),
+        "roman_planner": TrainConfig(name="roman_planner", mixing="roman", skill_network="mlp",
+                                     skill_runs=tuple(f"runs/roman_skill{k}_seed0" for k in ALL_CASES),
+                                     **planner),
+    }
+    # ROMAN's seven skills: one MLP per manipulation, HIKER's state and reward; each uses
+    # the demonstrations of its chain's file, restricted to its manipulation.
+    for k in ALL_CASES:
+        chain = "skill1" if k % 2 else "skill2"
+        out[f"roman_skill{k}"] = TrainConfig(name=f"roman_skill{k}", subtasks=(k,), demos=DEFAULT_DEMOS[chain], **mlp)
+    return out
+
+
 def _all_configs() -> dict[str, TrainConfig]:
     configs = {}
     for chain in CHAINS:
         configs[chain] = _variant(chain, name=chain, actor_network="dykan", critic_network="dykan")
         configs.update(_fig4_variants(chain))
+    configs.update(_hierarchy_configs())
     return configs
 
 
@@ -228,6 +266,16 @@ def validate(config: TrainConfig) -> None:
             raise ConfigError(
                 f"{key}={getattr(config, key)!r} is unknown; valid: {', '.join(registry.NAMES)}"
             )
+    if config.mixing or config.cases or config.skill_runs:
+        if config.mixing not in MIXINGS:
+            raise ConfigError(f"mixing={config.mixing!r} with cases/skill_runs set; valid: {', '.join(MIXINGS)}")
+        need = MIXINGS[config.mixing]
+        if len(config.skill_runs) != need:
+            raise ConfigError(f"mixing={config.mixing} needs {need} skill_runs (comma separated), got {len(config.skill_runs)}")
+        if not config.cases or any(c not in ALL_CASES for c in config.cases):
+            raise ConfigError(f"cases={config.cases}: give one or more of 1..7")
+        if config.skill_network and config.skill_network not in registry.NAMES:
+            raise ConfigError(f"skill_network={config.skill_network!r} is unknown; valid: {', '.join(registry.NAMES)} or empty")
     if config.backend not in BACKENDS:
         raise ConfigError(f"backend={config.backend!r}; valid: {', '.join(BACKENDS)}")
     positive = ("cpu_num_envs", "unroll_length", "num_minibatches", "num_epochs",

@@ -23,7 +23,8 @@ def test_every_fig4_config_exists_for_both_chains_and_validates():
             assert c.subtasks == subtasks and c.name == f"{chain}_{variant}"
             configs.validate(c)
             assert c.actor_network in registry.NAMES and c.critic_network in registry.NAMES
-    assert len(configs.names()) == 2 * (1 + len(FIG4_VARIANTS))
+    chain_configs = [n for n in configs.names() if n.split("_")[0] in configs.CHAINS]
+    assert len(chain_configs) == 2 * (1 + len(FIG4_VARIANTS))  # the hierarchy's: test_hierarchy.py
 
 
 def test_paper_architectures_and_roman_hyperparameters():

@@ -59,6 +59,10 @@ def resolve_platform(config: configs.TrainConfig, say=print) -> configs.TrainCon
 
 
 def make_lab_env(config: configs.TrainConfig):
+    if config.is_planner:  # long-horizon episodes over frozen, mixed skills
+        from hiker_jax import hierarchy
+
+        return hierarchy.make_planner_env(config)
     from envs.lab import LabEnv
 
     return LabEnv(subtasks=tuple(config.subtasks), noise_cm=config.noise_cm, backend=config.backend)
@@ -68,6 +72,10 @@ def load_lab_demos(config: configs.TrainConfig) -> Demonstrations:
     """The config's demonstration file (envs.lab.demos format), restricted to its chain.
     A missing or malformed file raises FileNotFoundError naming the path and the command
     that makes it."""
+    if config.is_planner:  # the long-horizon expert's states, labelled with the skill to use
+        from hiker_jax import hierarchy
+
+        return hierarchy.load_planner_demos(config)
     from envs.lab import demos as lab_demos
 
     try:

@@ -1,0 +1,326 @@
+"""Trained actors for inference: load them from a training run or a small exported copy.
+
+A `Policy` is what acting needs and nothing more: the run's config, the actor network's
+parameters and grid state (DyKAN / KAN collections), the log-std and the observation
+normaliser. `mean(obs)` is the deterministic action (the policy mean) used by the frozen
+skills inside the planner's environment and by evaluation.
+
+Two on-disk forms, both a directory with the run's `config.json`:
+  run directory    RUN/config.json + RUN/checkpoints/<iteration>/ (the full training
+                   state of hiker_jax.checkpoint; the latest iteration is used)
+  exported policy  DIR/config.json + DIR/policy/ (orbax: actor, log_std, actor_state,
+                   obs_stats) + DIR/policy.json (where it came from). Small: this is
+                   what is shipped under hiker_jax/checkpoints/.
+A hierarchy (what evaluate.py loads) is DIR/planner/ + DIR/skill1/ .. DIR/skillK/
+(exported policies, K = 2 for HIKER, 7 for ROMAN), or a planner's run directory whose
+config names its skills' directories. Export a trained hierarchy for shipping with
+
+    python -m hiker_jax.policy_io --planner-run runs/planner_seed0 --out hiker_jax/checkpoints/hiker
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import sys
+from typing import Any, Optional, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import orbax.checkpoint as ocp
+
+from hiker_jax import configs
+from hiker_jax.rl import normalize
+
+POLICY_SUBDIR = "policy"
+
+
+class PolicyLoadError(FileNotFoundError):
+    """A policy directory is missing or does not fit what was asked; names the path."""
+
+
+@dataclasses.dataclass(frozen=True, eq=False)  # eq=False: hashed by identity (jit closures)
+class Policy:
+    """A trained actor. actor_params / actor_state: the actor's flax collections; log_std (A,);
+    obs_stats: the normaliser the actor was trained with; source: the directory it came from."""
+
+    config: configs.TrainConfig
+    agent: Any  # hiker_jax.rl.actor_critic.ActorCritic (only its actor is used)
+    actor_params: Any
+    actor_state: Any
+    log_std: jax.Array
+    obs_stats: normalize.RunningStats
+    source: str
+    step: int  # training iteration of the checkpoint
+
+    @property
+    def observation_size(self) -> int:
+        return int(self.obs_stats.mean.shape[-1])
+
+    @property
+    def action_size(self) -> int:
+        return int(self.log_std.shape[-1])
+
+    def mean(self, obs: jax.Array) -> jax.Array:
+        """Deterministic action: obs (..., D) -> (..., A), unclipped policy mean."""
+        lead = obs.shape[:-1]
+        x = normalize.normalize(self.obs_stats, obs.reshape(-1, obs.shape[-1]),
+                                self.config.normalize_observations)
+        mean = self.agent.policy_mean({"actor": self.actor_params}, {"actor": self.actor_state}, x)
+        return mean.reshape(lead + (mean.shape[-1],))
+
+
+# ------------------------------------------------------------------------------ loading
+def _read_config(path: str, hint: str) -> configs.TrainConfig:
+    """The run's config.json as a TrainConfig. Keys this version does not know (a field
+    renamed or dropped since the run was trained) are ignored: acting needs only the
+    network and normaliser fields, and a shipped checkpoint should outlive such changes."""
+    if not os.path.isdir(path):
+        raise PolicyLoadError(f"{path}: no such directory{hint}")
+    file = os.path.join(path, "config.json")
+    if not os.path.exists(file):
+        raise PolicyLoadError(f"{path}: no config.json (not a run directory or exported policy){hint}")
+    try:
+        with open(file) as f:
+            raw = json.load(f)
+        fields = {f.name for f in dataclasses.fields(configs.TrainConfig)}
+        known = {k: tuple(v) if isinstance(v, list) else v for k, v in raw.items() if k in fields}
+        return configs.TrainConfig(**known)
+    except (TypeError, ValueError, AttributeError) as e:
+        raise PolicyLoadError(f"{file}: unreadable ({e}){hint}") from None
+
+
+def _restore(directory: str):
+    """Restore an orbax StandardSave directory as saved (nested dicts of arrays)."""
+    with ocp.StandardCheckpointer() as ckptr:
+        return ckptr.restore(os.path.abspath(directory))
+
+
+def _latest_checkpoint(path: str) -> Optional[tuple[int, str]]:
+    root = os.path.join(path, "checkpoints")
+    if not os.path.isdir(root):
+        return None
+    steps = sorted(int(d) for d in os.listdir(root) if d.isdigit())
+    if not steps:
+        return None
+    return steps[-1], os.path.join(root, str(steps[-1]))
+
+
+def _arrays_from_dir(path: str, hint: str) -> tuple[dict, int]:
+    """{actor, actor_state, log_std, obs_stats{count, mean, m2}} and the training step."""
+    exported = os.path.join(path, POLICY_SUBDIR)
+    if os.path.isdir(exported):
+        raw = _restore(exported)
+        meta_path = os.path.join(path, "policy.json")
+        step = json.load(open(meta_path)).get("step", -1) if os.path.exists(meta_path) else -1
+        return raw, int(step)
+    latest = _latest_checkpoint(path)
+    if latest is None:
+        raise PolicyLoadError(
+            f"{path}: no checkpoint (neither {POLICY_SUBDIR}/ nor checkpoints/<iteration>/){hint}")
+    step, directory = latest
+    # CheckpointManager keeps the single item under "default"; the TrainState restores as
+    # nested dicts of its fields.
+    item = os.path.join(directory, "default")
+    raw = _restore(item if os.path.isdir(item) else directory)
+    return {
+        "actor": raw["params"]["actor"],
+        "actor_state": raw["net_state"]["actor"],
+        "log_std": raw["params"]["log_std"],
+        "obs_stats": raw["obs_stats"],
+    }, step
+
+
+def _shapes(tree) -> dict:
+    return {jax.tree_util.keystr(p): tuple(np.shape(x)) for p, x in jax.tree_util.tree_leaves_with_path(tree)}
+
+
+def _first_difference(expected: dict, found: dict) -> str:
+    for key in sorted(set(expected) | set(found)):
+        if expected.get(key) != found.get(key):
+            return f"{key}: expected {expected.get(key, 'absent')}, found {found.get(key, 'absent')}"
+    return "none"
+
+
+def load_policy(
+    path: str,
+    *,
+    observation_size: Optional[int] = None,
+    action_size: Optional[int] = None,
+    subtasks: Optional[Sequence[int]] = None,
+    network: Optional[str] = None,
+    train_hint: str = "",
+) -> Policy:
+    """Load the actor of a run directory or exported policy at `path`.
+
+    Checks (each failure a PolicyLoadError naming the path and what was expected): the
+    directory and its checkpoint exist; the parameters fit the network its config.json
+    names; and, when given, the observation size, action size, manipulations (the
+    config's subtasks) and actor network name. train_hint: the command that makes `path`,
+    appended to "missing" errors."""
+    from hiker_jax.rl import actor_critic
+
+    hint = f"; make it with: {train_hint}" if train_hint else ""
+    config = _read_config(path, hint)
+    raw, step = _arrays_from_dir(path, hint)
+    obs_size = int(np.shape(raw["obs_stats"]["mean"])[-1])
+    act_size = int(np.shape(raw["log_std"])[-1])
+    if observation_size is not None and obs_size != observation_size:
+        raise PolicyLoadError(
+            f"{path}: observation size {obs_size}, expected {observation_size} (the lab's state S)")
+    if action_size is not None and act_size != action_size:
+        raise PolicyLoadError(f"{path}: action size {act_size}, expected {action_size}")
+    if subtasks is not None and tuple(config.subtasks) != tuple(subtasks):
+        raise PolicyLoadError(
+            f"{path}: trained on manipulations {tuple(config.subtasks)} ({config.name}), expected "
+            f"{tuple(subtasks)}")
+    if network is not None and config.actor_network != network:
+        raise PolicyLoadError(f"{path}: actor network {config.actor_network!r}, expected {network!r}")
+
+    total_iterations = max(1, math.ceil(config.total_env_steps / max(1, (config.num_envs or 1) * config.unroll_length)))
+    agent = actor_critic.build(config, obs_size, act_size, total_iterations)
+    variables = jax.eval_shape(agent.actor.module.init, jax.random.PRNGKey(0), jnp.zeros((1, obs_size)))
+    variables = dict(variables)
+    expected_params = _shapes(variables.pop("params"))
+    expected_state = _shapes(variables)
+    found_params, found_state = _shapes(raw["actor"]), _shapes(raw["actor_state"])
+    if expected_params != found_params or expected_state != found_state:
+        diff = _first_difference({**expected_params, **expected_state}, {**found_params, **found_state})
+        raise PolicyLoadError(
+            f"{path}: the checkpoint does not fit network {config.actor_network!r} with hidden "
+            f"{tuple(config.hidden)} named by its config.json (first difference {diff})")
+    as_jax = lambda t: jax.tree.map(jnp.asarray, t)  # noqa: E731
+    stats = raw["obs_stats"]
+    return Policy(
+        config=config,
+        agent=agent,
+        actor_params=as_jax(raw["actor"]),
+        actor_state=as_jax(raw["actor_state"]),
+        log_std=jnp.asarray(raw["log_std"]),
+        obs_stats=normalize.RunningStats(
+            count=jnp.asarray(stats["count"]), mean=jnp.asarray(stats["mean"]), m2=jnp.asarray(stats["m2"])),
+        source=os.path.abspath(path),
+        step=step,
+    )
+
+
+def init_policy(config: configs.TrainConfig, observation_size: int, action_size: int, rng: jax.Array,
+                obs_stats: Optional[normalize.RunningStats] = None, source: str = "<initialised>") -> Policy:
+    """A freshly initialised (untrained) policy of `config`: for tests, smoke runs and as
+    a stand-in skill. obs_stats: the normaliser (default: empty, i.e. identity)."""
+    from hiker_jax.rl import actor_critic
+
+    agent = actor_critic.build(config, observation_size, action_size, 1)
+    # only the actor (jitted: one compile instead of op-by-op dispatch)
+    variables = dict(jax.jit(agent.actor.module.init)(rng, jnp.zeros((1, observation_size), jnp.float32)))
+    params = variables.pop("params")
+    log_std = jnp.full((action_size,), config.init_log_std, jnp.float32)
+    return Policy(config=config, agent=agent, actor_params=params, actor_state=variables,
+                  log_std=log_std, obs_stats=obs_stats or normalize.init(observation_size),
+                  source=source, step=0)
+
+
+# ------------------------------------------------------------------------------ exporting
+def export_policy(policy: Policy, out_dir: str, config: Optional[configs.TrainConfig] = None) -> str:
+    """Write the small inference copy of `policy` to out_dir (config.json, policy/, policy.json).
+    config: what to write as config.json (default: the policy's own)."""
+    os.makedirs(out_dir, exist_ok=True)
+    target = os.path.abspath(os.path.join(out_dir, POLICY_SUBDIR))
+    if os.path.exists(target):
+        raise FileExistsError(f"{target} exists; remove it or export elsewhere")
+    tree = {
+        "actor": jax.device_get(policy.actor_params),
+        "actor_state": jax.device_get(policy.actor_state),
+        "log_std": np.asarray(policy.log_std),
+        "obs_stats": {"count": np.asarray(policy.obs_stats.count), "mean": np.asarray(policy.obs_stats.mean),
+                      "m2": np.asarray(policy.obs_stats.m2)},
+    }
+    with ocp.StandardCheckpointer() as ckptr:
+        ckptr.save(target, tree)
+    with open(os.path.join(out_dir, "config.json"), "w") as f:
+        json.dump((config or policy.config).to_dict(), f, indent=2)
+    with open(os.path.join(out_dir, "policy.json"), "w") as f:
+        json.dump({"source": policy.source, "step": policy.step, "observation_size": policy.observation_size,
+                   "action_size": policy.action_size}, f, indent=2)
+    return out_dir
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Hierarchy:
+    """A planner and its K frozen skills (planner output order)."""
+
+    planner: Policy
+    skills: tuple[Policy, ...]
+    mixing: str
+    source: str
+
+
+def load_hierarchy(path: str, *, observation_size: Optional[int] = None, train_hint: str = "") -> Hierarchy:
+    """DIR/planner + DIR/skill1..K (exported), or a planner run directory (skills from its
+    config.skill_runs). Every part is checked as in `load_policy`."""
+    from hiker_jax import hierarchy
+
+    hint = f"; make it with: {train_hint}" if train_hint else ""
+    if not os.path.isdir(path):
+        raise PolicyLoadError(f"{path}: no such directory{hint}")
+    exported = os.path.isdir(os.path.join(path, "planner"))
+    if exported:
+        planner_dir = os.path.join(path, "planner")
+        planner = load_policy(planner_dir, observation_size=observation_size, train_hint=train_hint)
+        skill_dirs = [os.path.join(path, f"skill{k}") for k in range(1, len(planner.config.skill_runs) + 1)]
+    elif os.path.exists(os.path.join(path, "config.json")):
+        planner = load_policy(path, observation_size=observation_size, train_hint=train_hint)
+        skill_dirs = list(planner.config.skill_runs)
+    else:
+        raise PolicyLoadError(f"{path}: no hierarchy here (neither planner/ nor a planner run's config.json){hint}")
+    mixing = planner.config.mixing
+    if mixing not in hierarchy.MIXINGS:
+        raise PolicyLoadError(
+            f"{planner.source}: config {planner.config.name!r} is not a planner (mixing={mixing!r}); "
+            f"valid: {', '.join(hierarchy.MIXINGS)}")
+    expected = hierarchy.skill_subtasks(mixing)
+    if planner.action_size != len(expected) or len(skill_dirs) != len(expected):
+        raise PolicyLoadError(
+            f"{planner.source}: {planner.action_size} planner outputs and {len(skill_dirs)} skills; "
+            f"mixing {mixing!r} needs {len(expected)}")
+    obs_size = planner.observation_size
+    skills = tuple(
+        load_policy(d, observation_size=obs_size, action_size=4, subtasks=expected[k],
+                    network=planner.config.skill_network or None,
+                    # an exported hierarchy is re-exported whole; a run's skill is trained
+                    train_hint=train_hint if exported else hierarchy.skill_train_command(mixing, k, d))
+        for k, d in enumerate(skill_dirs, start=1))
+    return Hierarchy(planner=planner, skills=skills, mixing=mixing, source=os.path.abspath(path))
+
+
+def export_hierarchy(planner_run: str, out_dir: str) -> str:
+    """Export a trained planner run and the skills it was trained with into out_dir
+    (planner/, skill1/ .. skillK/), the layout evaluate.py's --checkpoint reads."""
+    h = load_hierarchy(planner_run)
+    local = tuple(f"skill{k}" for k in range(1, len(h.skills) + 1))
+    export_policy(h.planner, os.path.join(out_dir, "planner"),
+                  config=dataclasses.replace(h.planner.config, skill_runs=local))
+    for name, skill in zip(local, h.skills):
+        export_policy(skill, os.path.join(out_dir, name))
+    return out_dir
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m hiker_jax.policy_io",
+                                description="Export a trained hierarchy (planner + skills) for shipping.")
+    p.add_argument("--planner-run", required=True, help="the planner's run directory")
+    p.add_argument("--out", required=True, help="e.g. hiker_jax/checkpoints/hiker")
+    args = p.parse_args(argv)
+    try:
+        export_hierarchy(args.planner_run, args.out)
+    except (PolicyLoadError, FileExistsError) as e:
+        p.error(str(e))
+    print(f"exported {args.planner_run} -> {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,130 @@
+"""The planner trains for one iteration on the real lab (C MuJoCo, 2 worlds, frozen tiny
+skills), its checkpoint round-trips, and evaluate.py turns it (and the scripted expert)
+into the table, the JSON and the heat map; bad arguments and missing checkpoints error."""
+import dataclasses
+import importlib.util
+import json
+import os
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from hiker_jax import configs, hierarchy, policy_io
+from hiker_jax.rl import normalize
+from hiker_jax.rl.bc import Demonstrations
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+OBS = 52
+NUM_ENVS, UNROLL = 2, 2
+
+
+def _evaluate_module():
+    spec = importlib.util.spec_from_file_location("evaluate_cli", os.path.join(ROOT, "evaluate.py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def planner_run(tmp_path_factory):
+    """A planner trained for one iteration (PPO + GAIL + BC on labelled states) over two
+    freshly initialised DyKAN skills; the run directory and the final TrainState."""
+    from hiker_jax.rl.loop import train
+
+    root = tmp_path_factory.mktemp("hierarchy")
+    for k, name in enumerate(("skill1", "skill2")):
+        stats = normalize.update(normalize.init(OBS), jax.random.normal(jax.random.PRNGKey(k), (16, OBS)))
+        config = dataclasses.replace(configs.get(name), hidden=(8,))
+        policy_io.export_policy(policy_io.init_policy(config, OBS, 4, jax.random.PRNGKey(k), stats), str(root / name))
+    config = configs.with_overrides(configs.get("planner"), dict(
+        skill_runs=(str(root / "skill1"), str(root / "skill2")), cases=(1, 7), backend="mujoco",
+        num_envs=NUM_ENVS, unroll_length=UNROLL, num_minibatches=1, num_epochs=1,
+        total_env_steps=NUM_ENVS * UNROLL, hidden=(16, 16)))
+    # labelled states standing in for the long-horizon expert's: every pointer 1..7 present
+    rng = np.random.default_rng(0)
+    subtask = np.arange(14) % 7 + 1
+    demos = Demonstrations(rng.normal(size=(14, OBS)).astype(np.float32),
+                           hierarchy.planner_targets(subtask, "hiker"), subtask.astype(np.int32),
+                           np.zeros(14, bool))
+    env = hierarchy.make_planner_env(config)  # what train.py builds for a planner config
+    result = train(config, str(root / "planner"), env=env, demos=demos, progress=False, say=lambda m: None)
+    return root, jax.device_get(result.state)
+
+
+def test_planner_trains_on_mixed_frozen_skills(planner_run):
+    _, state = planner_run
+    assert int(state.iteration) == 1 and int(state.env_steps) == NUM_ENVS * UNROLL
+    # the planner's policy has 2 outputs (beta); no skill parameter is in what Adam trains
+    assert state.params["log_std"].shape == (2,)
+    assert set(state.params) == {"actor", "log_std", "critic_e", "critic_i"}
+    out_kernels = [x for x in jax.tree.leaves(state.params["actor"]) if x.ndim == 2 and x.shape[-1] == 2]
+    assert out_kernels, "the planner's output layer has 2 units"
+
+
+def test_planner_checkpoint_round_trips(planner_run, tmp_path):
+    root, state = planner_run
+    from hiker_jax.rl.actor_critic import build
+
+    loaded = policy_io.load_policy(str(root / "planner"), observation_size=OBS, action_size=2)
+    assert loaded.step == 1 and loaded.config.mixing == "hiker"
+    agent = build(loaded.config, OBS, 2, 1)
+    obs = jnp.asarray(np.random.default_rng(1).normal(size=(5, OBS)), jnp.float32)
+    x = normalize.normalize(state.obs_stats, obs)
+    direct = jax.jit(lambda x: agent.policy_mean(state.params, state.net_state, x))(x)
+    np.testing.assert_allclose(jax.jit(loaded.mean)(obs), direct, rtol=1e-6, atol=1e-6)
+    # the shipped form: planner/ + skill1/ + skill2/, small, and acting the same
+    out = tmp_path / "hiker"
+    policy_io.export_hierarchy(str(root / "planner"), str(out))
+    h = policy_io.load_hierarchy(str(out))
+    assert h.mixing == "hiker" and len(h.skills) == 2
+    np.testing.assert_allclose(jax.jit(h.planner.mean)(obs), direct, rtol=1e-6, atol=1e-6)
+    size = sum(os.path.getsize(os.path.join(d, f)) for d, _, fs in os.walk(out) for f in fs)
+    assert size < 2_000_000, size
+
+
+def test_evaluate_writes_table_json_and_heatmap(planner_run, tmp_path, capsys):
+    root, _ = planner_run
+    evaluate = _evaluate_module()
+    js, png = tmp_path / "table.json", tmp_path / "fig6.png"
+    rc = evaluate.main(["--noise", "0.5", "--cases", "1", "--episodes", "2", "--method", "hiker", "expert",
+                        "--checkpoint", str(root / "planner"), "--backend", "mujoco", "--json", str(js),
+                        "--png", str(png), "--no-progress"])
+    assert rc == 0
+    printed = capsys.readouterr().out
+    assert "Case 1" in printed and "HIKER" in printed and "Expert" in printed
+    data = json.load(open(js))
+    assert data["episodes"] == 2 and data["backend"] == "mujoco" and "evaluate.py" in data["command"]
+    cells = {c["method"]: c for c in data["cells"]}
+    assert set(cells) == {"hiker", "expert"}
+    for c in cells.values():
+        assert c["episodes"] == 2 and c["case"] == 1 and c["noise_cm"] == 0.5 and 0 <= c["successes"] <= 2
+        assert c["success_rate"] == 50.0 * c["successes"]
+    # the scripted expert presses the button of case 1 (an untrained planner does not)
+    assert cells["expert"]["successes"] >= 1
+    with open(png, "rb") as f:
+        assert f.read(8) == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--noise", "-1"], "must be a finite number >= 0"),
+    (["--noise", "0.5", "--cases", "8"], "valid cases are 1..7"),
+    (["--noise", "0.5", "--cases", "2-9"], "valid cases are 1..7"),
+    (["--noise", "0.5", "--method", "gthsl"], "choose from 'hiker', 'roman', 'expert'"),
+    (["--noise", "0.5", "--episodes", "0"], "must be >= 1"),
+    (["--noise", "0.5", "--method", "hiker", "roman", "--checkpoint", "x"], "names one hierarchy"),
+])
+def test_bad_arguments_are_one_line_errors(argv, message, capsys):
+    with pytest.raises(SystemExit) as e:
+        _evaluate_module().main(argv)
+    assert e.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert message in err
+
+
+def test_missing_checkpoint_names_the_path_and_the_command(tmp_path, capsys):
+    missing = tmp_path / "no_such_hierarchy"
+    assert _evaluate_module().main(["--noise", "0.5", "--checkpoint", str(missing), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert str(missing) in err and "python train.py --config skill1" in err and "policy_io" in err
