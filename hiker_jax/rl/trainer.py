@@ -72,9 +72,19 @@ class Trainer:
 
     @property
     def optimizer(self) -> optax.GradientTransformation:
-        return optax.chain(
-            optax.clip_by_global_norm(self.config.max_grad_norm),
-            optax.adam(self.config.learning_rate),
+        """Adam with the gradient norm clipped per network (the actor with its log-std,
+        each critic on its own): the critics' gradients scale with the returns (a success
+        is worth 0.1 x 1000), and one global clip would let them shrink the actor's step."""
+        def clipped_adam():
+            return optax.chain(
+                optax.clip_by_global_norm(self.config.max_grad_norm),
+                optax.adam(self.config.learning_rate),
+            )
+
+        labels = {"actor": "actor", "log_std": "actor", "critic_e": "critic_e", "critic_i": "critic_i"}
+        return optax.multi_transform(
+            {"actor": clipped_adam(), "critic_e": clipped_adam(), "critic_i": clipped_adam()},
+            lambda params: {key: jax.tree.map(lambda _: labels[key], value) for key, value in params.items()},
         )
 
     @property
