@@ -139,7 +139,8 @@ def _hierarchy_configs() -> dict[str, TrainConfig]:
     # Planners: MLP 3 x 256 (paper V-C: "the same hidden layers" as ROMAN's planner) on the
     # long-horizon task over all cases, with the planner's progress reward. ROMAN trained its
     # planner 240 M steps with behaviour cloning for the first 2.4 M (facts file).
-    planner = dict(subtasks=ALL_CASES, cases=ALL_CASES, demos=PLANNER_DEMOS,
+    # subtasks: the manipulations its logs are grouped by (the long-horizon pointer)
+    planner = dict(subtasks=(1, 2, 3, 4, 5, 6, 7), cases=ALL_CASES, demos=PLANNER_DEMOS,
                    total_env_steps=240_000_000, bc_steps=2_400_000, **mlp)
     out = {
         "planner": TrainConfig(name="planner", mixing="hiker", skill_network="dykan",
