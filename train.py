@@ -14,7 +14,6 @@ a one-line message listing what is valid.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import math
 import os

@@ -40,7 +40,7 @@ from hiker_jax.rl.loop import load_lab_demos, make_lab_env  # noqa: E402
 from hiker_jax.rl.trainer import make_trainer  # noqa: E402
 
 
-def _demos(config, env, num_envs):
+def _demos(config, env):
     """The chain's demonstration file if present, else start states with random actions
     (same array sizes matter for speed, not the content); says which."""
     try:
@@ -57,7 +57,7 @@ def _demos(config, env, num_envs):
 
 
 def bench_ours(config, env, iterations: int) -> dict:
-    demos, demo_source = _demos(config, env, config.num_envs)
+    demos, demo_source = _demos(config, env)
     mesh = parallel.make_mesh()
     configs.check_batch(config, config.num_envs, mesh.size)
     agent = actor_critic.build(config, env.observation_size, env.action_size, total_iterations=iterations + 1)

@@ -100,8 +100,6 @@ def expert_demonstrations(env: ToyReachEnv, num_episodes: int, rng: jax.Array):
 
 def small_config(name: str = "skill1", **overrides):
     """A config of the named kind sized for CPU tests with ToyReachEnv (4 worlds x 8 steps)."""
-    import dataclasses
-
     from hiker_jax import configs
 
     fields = dict(num_envs=4, unroll_length=8, num_minibatches=2, num_epochs=2,

@@ -112,7 +112,6 @@ def load_config(run_dir: str) -> configs.TrainConfig:
         if key not in hints:
             raise configs.ConfigError(f"{path}: unknown key {key!r}")
         fields[key] = tuple(value) if isinstance(value, list) else value
-    del hints
     return configs.TrainConfig(**fields)
 
 
