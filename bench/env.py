@@ -104,8 +104,11 @@ def main(argv=None):
   c_steps = args.c_physics_steps or min(1000, 20 * args.steps)
   c = bench_mujoco(c_env, c_worlds, c_steps, args.threads)
   rows.append(c)
+  print(f"  C MuJoCo {c_worlds} worlds, {args.threads} threads: {c['physics_steps_per_s']:,.0f} physics steps/s", flush=True)
   for w in args.worlds:
     rows.append(bench_mjx(mjx_env, w, args.steps))
+    print(f"  MJX {w} worlds: compile {rows[-1]['compile_s']:.1f} s, "
+          f"{rows[-1]['physics_steps_per_s']:,.0f} physics steps/s", flush=True)
 
   print(f"\n{'backend':<8} {'worlds':>7} {'threads':>7} {'compile s':>9} {'env steps/s':>12} "
         f"{'physics steps/s':>15} {'vs C all cores':>14}")

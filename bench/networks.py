@@ -114,6 +114,7 @@ def main(argv=None):
             results.append(dict(network=label, registry_name=name, kind=kind, batch=batch,
                                 ms_median=median, ms_min=best,
                                 ratio_to_mlp=median / mlp_ms if mlp_ms else None))
+            print(f"  measured {label} {kind} batch {batch}: {median:.3f} ms", flush=True)
 
     header = f"{'network':40s} {'kind':8s} {'batch':>7s} {'ms (median)':>12s} {'ms (min)':>9s} {'x MLP 3x256':>12s}"
     print(header)
