@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from envs.lab import OBS_LAYOUT, OBS_SIZE, TARGETS, LabEnv, demos
-from envs.lab.experts import ExpertState, scripted_policy
+from envs.lab.experts import scripted_policy
 
 
 @pytest.fixture(scope="module")
@@ -75,10 +75,9 @@ def test_float16_obs_do_not_hurt(small):
     sl = OBS_LAYOUT[t]
     pos = lambda o: o[:, sl][:, :1] * o[:, sl][:, 1:]
     assert np.abs(pos(obs16) - pos(obs32)).max() < 1e-3, t
-  es = ExpertState(start=jnp.full(len(obs32), 7, jnp.int32), pointer=jnp.full(len(obs32), 7, jnp.int32))
-  act = jax.jit(jax.vmap(policy.act))
-  a32 = np.asarray(act(jnp.asarray(obs32), es)[0])
-  a16 = np.asarray(act(jnp.asarray(obs16), es)[0])
+  act = jax.jit(jax.vmap(lambda o: policy.act(o, policy.init_obs(o))[0]))
+  a32 = np.asarray(act(jnp.asarray(obs32)))
+  a16 = np.asarray(act(jnp.asarray(obs16)))
   assert (a32[:, 3] == a16[:, 3]).mean() >= 0.99
   assert np.median(np.abs(a32[:, :3] - a16[:, :3])) < 0.02
 

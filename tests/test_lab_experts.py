@@ -69,9 +69,13 @@ def test_stateless_and_stateful_forms_jit_and_vmap(chain_env):
   # the start pointer is the episode's subtask, read from S alone
   np.testing.assert_array_equal(np.asarray(es.start), np.asarray(states.info["subtask"]))
   b, es2 = jax.jit(jax.vmap(policy.step))(states, es, rngs)
-  assert a.shape == b.shape == (8, 4) and np.isfinite(np.asarray(a)).all()
-  np.testing.assert_array_equal(np.asarray(a), np.asarray(b))  # same decision at the start
-  assert (np.abs(np.asarray(a)[:, :3]) <= 1.0).all()
+  assert a.shape == b.shape == (8, 4) and np.isfinite(np.asarray(a)).all() and np.isfinite(np.asarray(b)).all()
+  assert (np.abs(np.asarray(a)[:, :3]) <= 1.0).all() and (np.abs(np.asarray(b)[:, :3]) <= 1.0).all()
+  # at the start the filtered estimate is the measurement itself
+  meas = jax.vmap(policy.estimate)(states.obs)
+  filt = jax.vmap(policy.filtered)(states.obs, es)
+  np.testing.assert_allclose(np.asarray(filt.objects), np.asarray(meas.objects), atol=1e-6)
+  np.testing.assert_allclose(np.asarray(es2.grip), np.asarray(meas.grip), atol=1e-6)
 
 
 def test_stateless_form_solves_chain_episodes(chain_env):

@@ -46,6 +46,7 @@ friction 0.5) to the conveyor end. A push with closed fingers on the handle's en
 """
 from __future__ import annotations
 
+import dataclasses
 from typing import Optional, Tuple
 
 import jax
@@ -64,14 +65,14 @@ DRAWER_HANDLE, COVER, DOOR_HANDLE, RACK_HANDLE, VIAL, BUTTON = range(6)
 # The object each manipulation acts on.
 MANIP_OBJECT = np.array([DRAWER_HANDLE, COVER, DOOR_HANDLE, RACK_HANDLE, VIAL, RACK_HANDLE, BUTTON])
 VIAL_GRASP_ABOVE = 0.035  # m, the grip point this far above the vial's centre
-# Long axis and half length of each graspable object (drawer handle, cover, door handle,
-# rack handle, vial): a held object may slide along it.
+# Long axis of each graspable object (drawer handle, cover, door handle, rack handle,
+# vial): a held object may slide along it (half lengths: _Map.grasp_half_length).
 GRASP_AXIS = np.array([[1, 0, 0], [1, 0, 0], [0, 0, 1], [1, 0, 0], [0, 0, 1]], np.float32)
-GRASP_HALF_LENGTH = np.array([0.055, 0.08, 0.055, 0.05, 0.045], np.float32)
+VIAL_SLIDE = 0.045  # m, how far the vial may slide down in the fingers and still count as held
 INSERT_HOLE = 1  # index into RACK_HOLES_LOCAL: the designated hole (scene rack_hole site)
 
 
-@struct.dataclass
+@dataclasses.dataclass(frozen=True)
 class ControllerGains:
   """Feedback controller and waypoint tolerances (metres, seconds)."""
 
@@ -84,6 +85,7 @@ class ControllerGains:
   funnel: float = 2.0  # allowed height above a target per metre of horizontal error
   close_tol: float = 0.006  # m, close the fingers within this of the grasp point (+ noise)
   keep_tol: float = 0.03  # m, keep them closed while the object stays this close
+  filter_alpha: float = 0.3  # stateful form: weight of a new measurement (1 = no filtering)
 
 
 @struct.dataclass
@@ -92,10 +94,14 @@ class ExpertState:
 
   start: the manipulation (1..7) the episode started with (skill episodes return home
     when it is done); pointer: first manipulation not done yet, never decreasing
-    (8 = all done)."""
+    (8 = all done); the rest: the filtered estimate (see ScriptedPolicy.filtered)."""
 
   start: jax.Array
   pointer: jax.Array
+  grip: jax.Array  # (3,) filtered world position of the gripper
+  vel: jax.Array  # (3,) gripper velocity at the last decision
+  objects: jax.Array  # (6, 3) filtered object positions (Estimate.objects)
+  hole: jax.Array  # (3,) filtered position of the designated hole (vial centre)
 
 
 @struct.dataclass
@@ -115,6 +121,7 @@ class Estimate:
   drawer_frac: jax.Array
   door_frac: jax.Array
   door_angle: jax.Array  # () handle angle about the hinge, world (rad)
+  sigma: float = struct.field(pytree_node=False, default=0.0)  # m, noise left in a position
 
 
 class _Map:
@@ -160,19 +167,37 @@ class _Map:
     self.ff_rack_slide = mu * (self.ff_rack + self.ff_vial)
     self.pad_half = np.asarray(s.unpacking_pad_half, np.float32)
     self.pad_xy_tol = env.thresholds.pad_xy_tol
+    # finger geometry: how far the pads reach from the grip point (open), and below it
+    fx, fv = m.geom("finger_left_x"), m.geom("finger_left")
+    finger_y = abs(float(m.body("finger_left").pos[1])) + s.finger_travel
+    reach_x, reach_y, margin = float(fx.size[1] + fx.size[0]), finger_y + float(fx.size[0]), 0.01
+    self.finger_below = float(fv.size[1] + fv.size[0])
+    # closed fingers (pads at +-body offset) touch the button's sphere this far above its top
+    r_b, r_f = float(m.geom("button").size[0]), float(fv.size[0])
+    y_closed = abs(float(m.body("finger_left").pos[1]))
+    self.button_touch = float(np.sqrt((r_b + r_f) ** 2 - y_closed ** 2) - r_b + fv.size[1])
     # finger-reach boxes around the objects the fingers can touch (half x, half y, top above
-    # the object's point): the hand rises above one before it moves across it
-    reach_x, reach_y, margin = 0.025, 0.0415, 0.01
-    self.obstacle_half = np.array([
-        [0.068 + reach_x + margin, 0.008 + reach_y + margin],  # drawer handle bar (along x)
-        [0.09 + reach_x + margin, 0.018 + reach_y + margin],  # cover
-        [0.008 + reach_x + margin, 0.008 + reach_y + margin],  # door handle (vertical bar)
-        [0.059 + reach_x + margin, 0.009 + reach_y + margin],  # rack handle bar (along x)
-        [0.012 + reach_x + margin, 0.012 + reach_y + margin],  # vial
-        [0.025 + reach_x + margin, 0.025 + reach_y + margin],  # button
-    ], np.float32)
-    self.obstacle_top = np.array([0.008, 0.02, 0.068, 0.009, s.vial_half, 0.0], np.float32)
-    self.finger_below = 0.029  # m, the finger pads reach this far below the grip point
+    # the object's observed point), read from the geoms: the hand rises above one before it
+    # moves across it
+    half, top = [], []
+    for geom, site in (("drawer_handle", "drawer_handle"), ("cover", "cover"), ("door_handle", "door_handle"),
+                       ("rack_handle", "rack_handle"), ("vial", "vial"), ("button", "button")):
+      g = m.geom(geom)
+      if g.type[0] == mujoco.mjtGeom.mjGEOM_CAPSULE:
+        local = np.array([g.size[0], g.size[0], g.size[1] + g.size[0]])
+      elif g.type[0] == mujoco.mjtGeom.mjGEOM_SPHERE:
+        local = np.full(3, g.size[0])
+      else:
+        local = np.array(g.size[:3])
+      ext = np.abs(d.geom(geom).xmat.reshape(3, 3)) @ local  # world half extents
+      half.append([ext[0] + reach_x + margin, ext[1] + reach_y + margin])
+      top.append(d.geom(geom).xpos[2] + ext[2] - d.site(site).xpos[2])
+    self.obstacle_half = np.array(half, np.float32)
+    self.obstacle_top = np.array(top, np.float32)
+    # half length along which a held bar may slide in the fingers (a pad's radius inside its end)
+    bar = lambda name: float(m.geom(name).size[1])
+    self.grasp_half_length = np.array([bar("drawer_handle"), float(m.geom("cover").size[0]) - 0.01,
+                                       bar("door_handle"), bar("rack_handle"), VIAL_SLIDE], np.float32)
 
 
 def _rel(obs, name):
@@ -213,6 +238,12 @@ class ScriptedPolicy:
     names = ("drawer_handle", "cover", "door_handle", "rack", "vial", "button")
     objects = grip[None] + jnp.stack([_rel(obs, n) for n in names])
     hole_designated = grip + _rel(obs, "rack_hole")
+    return self._derive(obs, grip, objects, hole_designated, self.sigma)
+
+  def _derive(self, obs, grip, objects, hole_designated, sigma) -> Estimate:
+    """The Estimate from world positions of the gripper, the objects and the hole."""
+    mp = self.map
+    lay = observation.OBS_LAYOUT
     holes = hole_designated[None] + jnp.asarray(mp.holes_from_designated)
     drawer_q = jnp.dot(objects[DRAWER_HANDLE] - jnp.asarray(mp.drawer_handle_closed), jnp.asarray(mp.drawer_axis))
     dh = objects[DOOR_HANDLE, :2] - jnp.asarray(mp.hinge[:2])
@@ -223,8 +254,33 @@ class ScriptedPolicy:
         objects=objects, hole=holes[INSERT_HOLE], holes=holes,
         home=grip + _rel(obs, "home"), activated=obs[lay["button_activated"]][0],
         drawer_frac=drawer_q / mp.drawer_travel,
-        door_frac=(mp.door_angle0 - angle) / mp.door_range, door_angle=angle,
+        door_frac=(mp.door_angle0 - angle) / mp.door_range, door_angle=angle, sigma=sigma,
     )
+
+  def filtered(self, obs: jax.Array, es: ExpertState) -> Estimate:
+    """Estimate from S fused with the previous one (stateful form): the gripper moves by
+    its (noise-free) velocity, an object moves with the gripper while held (and what rests
+    on it: the vial and cover in a pulled drawer, the vial in a carried rack), others stay;
+    each position then moves a fraction `filter_alpha` toward its new measurement."""
+    meas = self.estimate(obs)
+    a = self.g.filter_alpha
+    grip = es.grip + 0.5 * (es.vel + meas.vel) * self.env.control_dt
+    shift = grip - es.grip
+    # the filter's stationary noise: a / (2 - a) of the measurement variance
+    sigma = self.sigma * float(np.sqrt(a / (2.0 - a)))
+    prev = self._derive(obs, es.grip, es.objects, es.hole, sigma)
+    holding, _ = self._held(prev, self.done_flags(prev))
+    near, across = self._between_fingers(prev)
+    held = holding & near & (across <= jnp.min(jnp.where(near, across, jnp.inf)))
+    held = jnp.concatenate([held, jnp.zeros(1, bool)])  # (6,) the button is never held
+    vial_in_rack = self.done_flags(prev)[4]
+    moves = held | (held[DRAWER_HANDLE] & (jnp.arange(6) == COVER)) | (
+        (held[DRAWER_HANDLE] | (held[RACK_HANDLE] & vial_in_rack)) & (jnp.arange(6) == VIAL))
+    objects = es.objects + moves[:, None] * shift[None]
+    hole = es.hole + held[RACK_HANDLE] * shift
+    blend = lambda pred, m: pred + a * (m - pred)
+    hole_meas = meas.hole - jnp.asarray(self.map.holes_from_designated)[INSERT_HOLE]
+    return self._derive(obs, blend(grip, meas.grip), blend(objects, meas.objects), blend(hole, hole_meas), sigma)
 
   def _tol(self, base):
     """A tolerance widened by the noise of an object-to-object difference (3 sigma)."""
@@ -265,7 +321,7 @@ class ScriptedPolicy:
     axis = jnp.asarray(GRASP_AXIS)
     along = jnp.abs(jnp.sum(d * axis, -1))
     across = jnp.linalg.norm(d - jnp.sum(d * axis, -1, keepdims=True) * axis, axis=-1)
-    return (across < self.g.keep_tol) & (along < jnp.asarray(GRASP_HALF_LENGTH)), across
+    return (across < self.g.keep_tol) & (along < jnp.asarray(self.map.grasp_half_length)), across
 
   def _held(self, est: Estimate, done):
     """(holding, manipulation of the held object)."""
@@ -278,9 +334,14 @@ class ScriptedPolicy:
 
   # ---------------------------------------------------------------- public API
   def init(self, state: State) -> ExpertState:
-    est = self.estimate(state.obs)
+    """The expert's memory at an episode start (reads state.obs only)."""
+    return self.init_obs(state.obs)
+
+  def init_obs(self, obs: jax.Array) -> ExpertState:
+    est = self.estimate(obs)
     p = self._first_not_done(self.done_flags(est))
-    return ExpertState(start=p, pointer=p)
+    hole = est.hole - jnp.asarray(self.map.holes_from_designated)[INSERT_HOLE]
+    return ExpertState(start=p, pointer=p, grip=est.grip, vel=est.vel, objects=est.objects, hole=hole)
 
   def __call__(self, state: State, rng: Optional[jax.Array] = None) -> jax.Array:
     """Stateless form: the manipulation is inferred from S alone (see module docstring).
@@ -302,13 +363,15 @@ class ScriptedPolicy:
   def act(self, obs: jax.Array, es: ExpertState) -> Tuple[jax.Array, ExpertState, jax.Array]:
     """obs (OBS_SIZE,) -> action (4,), next ExpertState, manipulation acted on (1..7,
     the last one during a return home)."""
-    est = self.estimate(obs)
+    est = self.filtered(obs, es)
     done = self.done_flags(est)
     pointer = jnp.maximum(es.pointer, self._first_not_done(done))
     returning = (pointer >= 8) if self.long_horizon else (pointer != es.start)
     action, manip = self._act(est, done, pointer, returning)
     manip = jnp.where(returning & (pointer >= 8), 7, jnp.where(returning, es.start, manip))
-    return action, es.replace(pointer=pointer), manip
+    hole = est.hole - jnp.asarray(self.map.holes_from_designated)[INSERT_HOLE]
+    es = es.replace(pointer=pointer, grip=est.grip, vel=est.vel, objects=est.objects, hole=hole)
+    return action, es, manip
 
   # ---------------------------------------------------------------- control
   def _act(self, est: Estimate, done, pointer, returning):
@@ -388,7 +451,7 @@ class ScriptedPolicy:
     g = self.g
     point = self._grasp_points(est)[obj]
     dist = jnp.linalg.norm(point - est.grip)
-    cmd = _grasp_command(dist, self._between_fingers(est)[0][obj], est, g.close_tol + 1.5 * self.sigma)
+    cmd = _grasp_command(dist, self._between_fingers(est)[0][obj], est, g.close_tol + 1.5 * est.sigma)
     target = self._approach(est, point)
     vmax = jnp.where(dist < 0.05, g.v_fine, g.v_travel)
     return target, cmd, vmax, jnp.zeros(3)
@@ -416,7 +479,7 @@ class ScriptedPolicy:
     lift = (xy > 0.03) & (c[2] < carry_z - 0.02)
     z = goal[2] + 0.004 + jnp.clip(3.0 * (xy - 0.006), 0.0, carry_z - goal[2])
     obj_target = jnp.where(lift, jnp.array([c[0], c[1], carry_z]), jnp.array([goal[0], goal[1], z]))
-    finished = (jnp.abs(c[2] - goal[2]) < 0.008 + self.sigma) & (xy < 0.015)
+    finished = (jnp.abs(c[2] - goal[2]) < 0.008 + est.sigma) & (xy < 0.015)
     target = jnp.where(finished, est.grip, est.grip + obj_target - c)
     vmax = jnp.where(xy < 0.05, g.v_fine, g.v_carry)
     plan = (target, jnp.where(finished, 1.0, -1.0), vmax, jnp.array([0.0, 0.0, mp.ff_cover]))
@@ -454,7 +517,7 @@ class ScriptedPolicy:
     obj_target = jnp.where(
         inside, jnp.where(r[2] < inside_z + 0.012, lift_low, out),
         jnp.where((r[2] < z_high - 0.015) & (xy > 0.02), rise, over))
-    finished = (jnp.abs(r[2] - goal[2]) < 0.008 + self.sigma) & (xy < 0.012 + self.sigma)
+    finished = (jnp.abs(r[2] - goal[2]) < 0.008 + est.sigma) & (xy < 0.012 + est.sigma)
     target = jnp.where(finished, est.grip, est.grip + obj_target - r)
     vmax = jnp.where(xy < 0.05, g.v_fine, g.v_carry)
     plan = (target, jnp.where(finished, 1.0, -1.0), vmax, jnp.array([0.0, 0.0, mp.ff_rack]))
@@ -471,9 +534,9 @@ class ScriptedPolicy:
     lift = (xy > 0.02) & (v[2] < carry_z - 0.015)
     # depth allowed by the alignment: x is the tight axis of a hole (6.5 mm clearance), y 14.5 mm
     align = jnp.maximum(jnp.abs(e[0]), jnp.abs(e[1]) / 2.0)
-    z = hole[2] + 0.003 + jnp.clip(25.0 * (align - 0.002 - self.sigma), 0.0, carry_z - hole[2])
+    z = hole[2] + 0.003 + jnp.clip(25.0 * (align - 0.002 - est.sigma), 0.0, carry_z - hole[2])
     obj_target = jnp.where(lift, jnp.array([v[0], v[1], carry_z]), jnp.array([hole[0], hole[1], z]))
-    finished = (v[2] - hole[2] < 0.012 + self.sigma) & (xy < 0.012 + self.sigma)
+    finished = (v[2] - hole[2] < 0.012 + est.sigma) & (xy < 0.012 + est.sigma)
     target = jnp.where(finished, est.grip, est.grip + obj_target - v)
     vmax = jnp.where(xy < 0.03, g.v_fine, g.v_carry)
     plan = (target, jnp.where(finished, 1.0, -1.0), vmax, jnp.array([0.0, 0.0, mp.ff_vial]))
@@ -486,8 +549,8 @@ class ScriptedPolicy:
     approach = self._grasp_plan(est, RACK_HANDLE)
     goal = jnp.asarray(mp.conveyor_goal)
     xy = jnp.linalg.norm(goal[:2] - r[:2])
-    finished = xy < 0.004 + self.sigma
-    obj_target = jnp.array([goal[0] + 0.002, goal[1], goal[2]])
+    finished = xy < 0.004 + est.sigma
+    obj_target = jnp.array([goal[0] + 0.004, goal[1], goal[2]])
     target = jnp.where(finished, est.grip, est.grip + obj_target - r)
     vmax = jnp.where(xy < 0.03, 0.05, 0.12)
     # feed-forward: the rack's sliding friction, along the way to the goal, fading out in
@@ -503,9 +566,9 @@ class ScriptedPolicy:
     drag anything along on the way)."""
     g = self.g
     b = est.objects[BUTTON]
-    touch = b + jnp.array([0.0, 0.0, 0.03])  # closed fingers touch the sphere ~2.5 cm above its top
+    touch = b + jnp.array([0.0, 0.0, self.map.button_touch + 0.005])
     xy = jnp.linalg.norm(b[:2] - est.grip[:2])
-    pressing = (xy < 0.008 + 1.5 * self.sigma) & (est.grip[2] < touch[2] + 0.015)
+    pressing = (xy < 0.008 + 1.5 * est.sigma) & (est.grip[2] < touch[2] + 0.015)
     target = jnp.where(pressing, jnp.array([b[0], b[1], est.grip[2]]), self._approach(est, touch))
     ff = jnp.where(pressing, jnp.array([0.0, 0.0, -0.8]), jnp.zeros(3))
     near = jnp.linalg.norm(touch - est.grip) < 0.08
