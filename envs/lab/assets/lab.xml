@@ -19,6 +19,12 @@
     <flag eulerdamp="disable"/>
   </option>
   <size memory="4M"/>
+  <custom>
+    <!-- MJX only: keep the 16 deepest contacts of each condim group for the solver (the
+         condim-3 group has 35 potential contacts, at most ~15 can touch at once: vial base 4
+         + vial guides 3 + cover 4 + rack 4). C MuJoCo ignores it; it has only the active ones. -->
+    <numeric name="max_contact_points" data="16"/>
+  </custom>
 
   <default>
     <geom contype="0" conaffinity="0" condim="3" friction="1 0.005 0.0001"
