@@ -38,6 +38,19 @@ def test_random_actions_stay_finite_and_physical(cenv):
     assert (q[:, s.q_door] > -0.02).all() and (q[:, s.q_door] < 2.12).all()
     assert (q[:, s.q_button] > -0.021).all() and (q[:, s.q_button] < 0.001).all()
     state = jax.tree.map(lambda x: x, state)
+  # MJX keeps only the 16 deepest contacts per condim group (lab.xml, max_contact_points):
+  # check on C MuJoCo, which keeps all, that no state here needs more
+  import mujoco
+  m = s.model
+  d = mujoco.MjData(m)
+  raw = np.ascontiguousarray(np.asarray(state.pipeline_state.physics.raw)).view(np.float64)
+  cap = int(m.numeric("max_contact_points").data[0])
+  for world in raw:
+    mujoco.mj_setState(m, d, world, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    mujoco.mj_forward(m, d)
+    dims = [int(c.dim) for c in d.contact[: d.ncon]]
+    for dim in set(dims):
+      assert dims.count(dim) <= cap, (dim, dims.count(dim))
   # objects that nobody touched stayed on their supports (rack on the cabinet floor/top)
   rack_z = q[:, s.q_rack + 2]
   assert ((np.abs(rack_z - (s.cabinet_floor_top + s.rack_base_half_z)) < 0.01)

@@ -93,8 +93,24 @@ def _run(subtask, seed=0):
   return s
 
 
+def _contacts_per_condim(env, state):
+  """Active contacts per condim in C MuJoCo (which, unlike MJX, keeps all of them)."""
+  import mujoco
+
+  m = env.scene.model
+  d = mujoco.MjData(m)
+  raw = np.ascontiguousarray(np.asarray(state.pipeline_state.physics.raw)).view(np.float64)
+  mujoco.mj_setState(m, d, raw, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+  mujoco.mj_forward(m, d)
+  dims = [int(c.dim) for c in d.contact[: d.ncon]]
+  return {k: dims.count(k) for k in set(dims)}
+
+
 @pytest.mark.parametrize("subtask", tasks.SUBTASKS)
 def test_waypoint_script_succeeds(subtask):
   s = _run(subtask, seed=1)
   assert s.success == 1.0, tasks.SUBTASK_NAMES[subtask]
   assert float(s.state.done) == 1.0  # success ends the episode
+  # the most crowded scenes (everything placed) stay within MJX's contact cap
+  cap = int(s.env.scene.model.numeric("max_contact_points").data[0])
+  assert max(_contacts_per_condim(s.env, s.state).values()) <= cap
