@@ -1,6 +1,25 @@
 """The chemistry lab of ROMAN / HIKER in MJX and C MuJoCo.
 
     from envs.lab import LabEnv, render
+    env = LabEnv(subtasks=(1, 3, 5, 7), noise_cm=0.5, backend="mjx")   # or "mujoco"
+    env = LabEnv(case=7, noise_cm=2.0)                                  # long horizon
+
+Files: assets/lab.xml (scene), config.py (timing, control, thresholds), scene.py (indices
+and constants read from the model), physics.py (MJX and C MuJoCo backends), tasks.py
+(predicates, progress, reward terms), cases.py + starts.py (start scenes), noise.py,
+observation.py (state S and OBS_LAYOUT), env.py (LabEnv), render.py.
+
+Our readings of the facts file, where it leaves room:
+- The vial stands upright in a three-bar holder in the drawer (the hand cannot rotate, so
+  it must be grasped from above and inserted vertically); it has a small flat base so it
+  stands on flat supports. The box cover lies beside it on the drawer floor.
+- Only the hand's fingers touch objects; the hand body, the cabinet walls and the door
+  panel have no contacts (as only declared <pair>s collide). The table catches dropped
+  objects (frictionless: a dropped object has failed its subtask).
+- Push moves the rack by its handle; "remaining distance" is measured along the push
+  direction, with the rack kept on the pad-to-conveyor strip.
+- S's flags (E) hold only the latched button state: every other subtask boundary shows in
+  object positions.
 """
 import os as _os
 
