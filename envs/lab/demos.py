@@ -25,7 +25,8 @@ Arrays, N = total decisions, rows of one episode contiguous, episodes in key ord
                              groups, episodes per group, attempts, obs layout, obs dtype,
                              scene file hash, library versions, the command line
 `load(path)` returns a frozen `Demos` and raises `DemoFileError` (naming the path, the
-problem and the command that makes the file) for a missing or malformed file.
+problem and the command that makes the file) for a missing or malformed file; it warns
+when the file was recorded in another version of assets/lab.xml.
 
 obs float16 (the default for the shipped sets, --obs-dtype): its rounding (relative 2^-11,
 < 0.4 mm on any distance in the lab) is far below the 0.5 cm noise of S; tests check the
@@ -40,6 +41,7 @@ import json
 import os
 import shlex
 import sys
+import warnings
 import zipfile
 from typing import Optional, Sequence
 
@@ -147,6 +149,10 @@ def load(path: str) -> Demos:
   if meta.get("obs_size") != OBS_SIZE:
     raise DemoFileError(f"demonstration file {path!r} was recorded with obs_size {meta.get('obs_size')}, "
                         f"the environment now has {OBS_SIZE}; {remake}")
+  if meta.get("scene_sha256_16") != _scene_hash():
+    warnings.warn(f"demonstration file {path!r} was recorded in another version of the lab scene "
+                  f"(assets/lab.xml {meta.get('scene_sha256_16')}, now {_scene_hash()}); to match the "
+                  f"current scene, {remake}", stacklevel=2)
   return Demos(obs=data["obs"], actions=data["actions"], subtask=data["subtask"], manip=data["manip"],
                chain=data["chain"], episode_start=starts, episode_group=data["episode_group"],
                meta=meta, path=path)

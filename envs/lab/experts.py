@@ -69,7 +69,6 @@ VIAL_GRASP_ABOVE = 0.035  # m, the grip point this far above the vial's centre
 # vial): a held object may slide along it (half lengths: _Map.grasp_half_length).
 GRASP_AXIS = np.array([[1, 0, 0], [1, 0, 0], [0, 0, 1], [1, 0, 0], [0, 0, 1]], np.float32)
 VIAL_SLIDE = 0.045  # m, how far the vial may slide down in the fingers and still count as held
-INSERT_HOLE = 1  # index into RACK_HOLES_LOCAL: the designated hole (scene rack_hole site)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -147,11 +146,11 @@ class _Map:
     self.door_angle0 = float(np.arctan2(handle0[1], handle0[0]))  # hinge axis is -z
     self.door_range = env.thresholds.door_range
     self.rack_inside_handle = (np.asarray(s.rack_inside) + np.asarray(s.rack_handle_local)).astype(np.float32)
-    # vial centre in each hole, relative to the designated hole's (rack unrotated). At the
-    # designated hole a closed finger brushes the rack's handle on the way down (the outer
-    # hole next to it, index 0, avoids that; both measured 20/20 at 0.5 cm)
+    # vial centre in each hole, relative to the designated hole's (rack unrotated); the
+    # expert inserts into the designated one (the scene's rack_hole site, S's "rack_hole")
     holes = np.concatenate([RACK_HOLES_LOCAL, np.zeros((8, 1), np.float32)], -1)
     self.holes_from_designated = (holes - np.asarray(s.rack_hole_local)[None] * [1, 1, 0]).astype(np.float32)
+    self.insert_hole = int(np.argmin(np.linalg.norm(self.holes_from_designated[:, :2], axis=-1)))
     self.cabinet_top = s.cabinet_top
     self.rack_half_y = float(m.geom("rack_base").size[1])
     self.cabinet_top_y0 = float(m.geom("cabinet_top").pos[1] - m.geom("cabinet_top").size[1])
@@ -251,7 +250,7 @@ class ScriptedPolicy:
     return Estimate(
         grip=grip, vel=obs[lay["grip_vel"]], closed=obs[lay["grip_closed"]][0],
         opening=obs[lay["grip_opening"]][0], force=obs[lay["finger_force"]],
-        objects=objects, hole=holes[INSERT_HOLE], holes=holes,
+        objects=objects, hole=holes[mp.insert_hole], holes=holes,
         home=grip + _rel(obs, "home"), activated=obs[lay["button_activated"]][0],
         drawer_frac=drawer_q / mp.drawer_travel,
         door_frac=(mp.door_angle0 - angle) / mp.door_range, door_angle=angle, sigma=sigma,
@@ -279,7 +278,7 @@ class ScriptedPolicy:
     objects = es.objects + moves[:, None] * shift[None]
     hole = es.hole + held[RACK_HANDLE] * shift
     blend = lambda pred, m: pred + a * (m - pred)
-    hole_meas = meas.hole - jnp.asarray(self.map.holes_from_designated)[INSERT_HOLE]
+    hole_meas = meas.hole - jnp.asarray(self.map.holes_from_designated)[self.map.insert_hole]
     return self._derive(obs, blend(grip, meas.grip), blend(objects, meas.objects), blend(hole, hole_meas), sigma)
 
   def _tol(self, base):
@@ -340,7 +339,7 @@ class ScriptedPolicy:
   def init_obs(self, obs: jax.Array) -> ExpertState:
     est = self.estimate(obs)
     p = self._first_not_done(self.done_flags(est))
-    hole = est.hole - jnp.asarray(self.map.holes_from_designated)[INSERT_HOLE]
+    hole = est.hole - jnp.asarray(self.map.holes_from_designated)[self.map.insert_hole]
     return ExpertState(start=p, pointer=p, grip=est.grip, vel=est.vel, objects=est.objects, hole=hole)
 
   def __call__(self, state: State, rng: Optional[jax.Array] = None) -> jax.Array:
@@ -369,7 +368,7 @@ class ScriptedPolicy:
     returning = (pointer >= 8) if self.long_horizon else (pointer != es.start)
     action, manip = self._act(est, done, pointer, returning)
     manip = jnp.where(returning & (pointer >= 8), 7, jnp.where(returning, es.start, manip))
-    hole = est.hole - jnp.asarray(self.map.holes_from_designated)[INSERT_HOLE]
+    hole = est.hole - jnp.asarray(self.map.holes_from_designated)[self.map.insert_hole]
     es = es.replace(pointer=pointer, grip=est.grip, vel=est.vel, objects=est.objects, hole=hole)
     return action, es, manip
 
