@@ -17,6 +17,7 @@ sensors before integrating), i.e. it lags qpos by one physics step (5 ms) identi
 """
 from __future__ import annotations
 
+import copy
 import os
 import threading
 from typing import Any, Tuple
@@ -95,8 +96,6 @@ class MjxPhysics:
 
 
 def _copy_model(m: mujoco.MjModel) -> mujoco.MjModel:
-  import copy
-
   return copy.deepcopy(m)
 
 

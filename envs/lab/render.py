@@ -8,7 +8,7 @@ when it is unset and there is no display. MP4 needs imageio-ffmpeg.
 from __future__ import annotations
 
 import os
-from typing import Iterable, List, Optional, Union
+from typing import List, Optional
 
 import mujoco
 import numpy as np
