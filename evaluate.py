@@ -4,8 +4,9 @@
     python evaluate.py --noise 0.5 1.0 1.5 2.0 --method hiker roman expert --json table.json --png fig6.png
     python evaluate.py --noise 0.5 --cases 1 3 7 --episodes 100 --checkpoint runs/planner_seed0
 
-Each (method, noise, case) cell runs `--episodes` episodes as one jitted vmapped rollout
-(default 1,000, as the paper). Without an accelerator --backend auto uses C MuJoCo (and
+Each (method, noise, case) cell is `--episodes` episodes (default 1,000, as the paper); the
+cells of one (method, noise) run as one jitted, vmapped program over a pool of --worlds
+worlds (hiker_jax/evaluation.py). Without an accelerator --backend auto uses C MuJoCo (and
 says so): it works, slowly; lower --episodes there. Prints the table (rows method x noise,
 columns Case 1..7, success %), and writes the JSON (--json) and heat map (--png) asked for.
 """
@@ -76,6 +77,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--png", metavar="FILE", help="write a Fig. 6-like heat map")
     p.add_argument("--backend", choices=BACKENDS, default="auto",
                    help="auto: mjx on an accelerator, C MuJoCo on CPU")
+    p.add_argument("--worlds", type=_episodes, default=None,
+                   help="worlds stepped at once (default 8192 on an accelerator, 64 on CPU; at most the episodes of a noise level)")
     p.add_argument("--chunk", type=_episodes, default=100, help="decisions per jitted call (progress granularity)")
     p.add_argument("--no-progress", action="store_true")
     return p
@@ -116,7 +119,7 @@ def main(argv=None) -> int:
             print(f"{PROG}: no accelerator, using the C MuJoCo backend (slow; lower --episodes)", flush=True)
     t0 = time.perf_counter()
     cells = evaluation.evaluate(methods, noises, cases, args.episodes, backend, seed=args.seed,
-                                chunk=args.chunk, progress=not args.no_progress, hierarchies=hierarchies)
+                                worlds=args.worlds, chunk=args.chunk, progress=not args.no_progress, hierarchies=hierarchies)
     wall = time.perf_counter() - t0
     print(evaluation.format_table(cells))
     device = jax.devices()[0]
@@ -127,8 +130,8 @@ def main(argv=None) -> int:
             methods=methods, noises=noises, cases=cases, episodes=args.episodes, seed=args.seed,
             backend=backend, device=f"{device.device_kind} ({device.platform})", wall_s=wall,
             checkpoints={m: os.path.abspath(h.source) for m, h in hierarchies.items()},
-            seeds="cell (case, noise) uses fold_in(fold_in(PRNGKey(seed), case), round(1000 * noise)), "
-            "shared by all methods",
+            seeds="episode i of cell (case, noise) resets from split(fold_in(fold_in(PRNGKey(seed), case), "
+            "round(1000 * noise)), episodes)[i], shared by all methods",
         )
         evaluation.write_json(cells, args.json, meta)
         print(f"wrote {args.json}")

@@ -1,18 +1,24 @@
 """Long-horizon evaluation (paper V-C, Fig. 6): success of a method per (noise, case) cell.
 
-A cell is `episodes` long-horizon episodes of one case at one noise level, run as ONE
-vmapped batch by one jitted function: a lax.while_loop over decisions that masks every
-finished world (its state is frozen at its last step) and stops as soon as all are done
-or the 240 s cap (2400 decisions) is reached. The Python side calls it in chunks of
-`chunk` decisions only to move the progress bar. The case is data of the reset, so the
-cells of one (method, noise) share one compiled program (the noise level is a constant
-of LabEnv's program, so each noise level compiles once).
+A cell is `episodes` long-horizon episodes of one case at one noise level. All cells of
+one (method, noise) run in ONE jitted, vmapped program over a pool of worlds: a
+lax.while_loop over decisions in which a world whose episode ends (success, failure or
+the 240 s cap of 2400 decisions) starts the next episode not yet played, of any case, so
+the batch stays full and no world idles behind a slow straggler until the last episodes
+(idle worlds are then frozen); the loop stops once every episode has ended. Why a pool:
+MJX pays for every world of the batch at every step, finished or not, and a cell of 1,000
+episodes would otherwise run to the cap whenever one of them fails; and larger batches
+step faster per world (see DEFAULT_WORLDS). The case is data of the reset (lax.switch
+over per-case copies of one LabEnv); the noise level is a constant of LabEnv's program, so
+each (method, noise) compiles once. The Python side calls the program in chunks of
+`chunk` decisions only to move the progress bar.
 
 Methods: "hiker" (planner + 2 DyKAN skills), "roman" (planner + 7 MLP skills), both
 deterministic (policy means), and "expert" (envs.lab.experts' long-horizon scripted
-policy, the upper-bound row). Seeds: cell (case, noise) draws its start scenes and noise
-from fold_in(seed, case, noise), the same for every method, so methods meet the same
-episodes (a paired comparison).
+policy, the upper-bound row). Seeds: episode i of cell (case, noise) resets from
+split(fold_in(fold_in(PRNGKey(seed), case), 1000 noise), episodes)[i] (its observation
+noise follows from that key), the same for every method and pool size, so methods meet
+the same episodes (a paired comparison).
 
     cells = evaluate(["hiker"], noises=[2.0], cases=range(1, 8), episodes=1000, backend="mjx",
                      checkpoints={"hiker": "hiker_jax/checkpoints/hiker"})
@@ -48,6 +54,9 @@ TRAIN_COMMANDS = {
               "python -m hiker_jax.policy_io --planner-run runs/roman_planner_seed0 --out {path}"),
 }
 DEFAULT_CHUNK = 100  # decisions per jitted call (10 s of simulated time)
+# Worlds stepped at once. MJX throughput grows with the batch (H200, results/h200-2026-12-12:
+# 19.4k env steps/s at 1,024 worlds, 28.8k at 4,096, 36.9k at 32,768); C MuJoCo: all cores.
+DEFAULT_WORLDS = {"accelerator": 8192, "cpu": 64}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -72,7 +81,7 @@ class CellResult:
     episodes: int
     successes: int
     mean_success_steps: Optional[float]  # decisions to success, over successful episodes
-    wall_s: float  # including compilation for the first case of each (method, noise)
+    group_wall_s: float  # wall time of its (method, noise) group (all its cases), compile included
     seed: int
 
     @property
@@ -84,13 +93,17 @@ class CellResult:
 
 
 @struct.dataclass
-class _Carry:
-    state: object  # batched brax State
-    memory: object  # the actor's memory (Actor.init)
-    done: jax.Array  # (N,) bool
-    success: jax.Array  # (N,) bool
-    steps: jax.Array  # (N,) int32 decisions until the episode ended
-    t: jax.Array  # () int32 decisions taken
+class _Pool:
+    """The world pool of a group of cells. W worlds, E episodes."""
+
+    state: object  # batched brax State (W, ...)
+    memory: object  # the actor's memory (W, ...)
+    episode: jax.Array  # (W,) int32 episode each world plays; -1 idle (none left)
+    age: jax.Array  # (W,) int32 decisions into that episode
+    next_episode: jax.Array  # () int32 first episode not started yet
+    finished: jax.Array  # () int32 episodes ended
+    success: jax.Array  # (E,) bool
+    length: jax.Array  # (E,) int32 decisions until the episode ended
     key: jax.Array
 
 
@@ -100,66 +113,90 @@ def cell_key(seed: int, case: int, noise_cm: float) -> jax.Array:
     return jax.random.fold_in(key, int(round(noise_cm * 1000)))
 
 
-def make_episode_runner(env, actor: Actor, num_episodes: int, resets: Optional[Sequence[Callable]] = None):
-    """(start(key, case_index) -> carry, advance(carry, t_end) -> carry), both jitted.
+def episode_keys(seed: int, cases: Sequence[int], noise_cm: float, episodes: int):
+    """(E, 2) reset keys and (E,) case indices of a group: episode i of case c has key
+    split(cell_key(seed, c, noise), episodes)[i], whatever the method and pool size."""
+    keys = jnp.concatenate([jax.random.split(cell_key(seed, c, noise_cm), episodes) for c in cases])
+    case_index = jnp.repeat(jnp.arange(len(cases), dtype=jnp.int32), episodes)
+    return keys, case_index
 
-    env: an unbatched Brax env (a LabEnv, or MixedSkillEnv for a planner); actor acts on
-    the batched state. resets: one reset per case (start's case_index, a traced scalar,
-    picks one with lax.switch), so one compiled program serves every case of a noise
-    level; default env.reset. advance runs decisions until t_end or until all worlds are
-    done, whichever comes first; finished worlds keep their final state (and memory)."""
-    resets = list(resets) if resets is not None else [env.reset]
+
+def make_pool_runner(env, actor: Actor, resets: Sequence[Callable], keys: jax.Array, case_index: jax.Array,
+                     worlds: int):
+    """(start(rng) -> pool, advance(pool, n) -> pool), both jitted, for E = len(keys) episodes.
+
+    env: the unbatched Brax env to step (a LabEnv, or MixedSkillEnv for a planner); actor
+    acts on the batched state; resets: one reset per case, episode e starts as
+    resets[case_index[e]](keys[e]). `worlds` worlds run at once (vmapped); a world whose
+    episode ends (success, failure, or the env's 240 s cap) starts the next episode not
+    yet started, so the batch stays full until the last episodes; idle worlds are frozen.
+    advance runs up to n decisions, or until every episode has ended. Each episode's
+    result depends only on its key, not on the pool size or the order of play."""
+    num = int(keys.shape[0])
+    worlds = min(int(worlds), num)
+    reset = jax.vmap(lambda k, i: jax.lax.switch(i, list(resets), k))
     step = jax.vmap(env.step)
 
-    def start(key, case_index):
-        k_reset, k_run = jax.random.split(key)
-        keys = jax.random.split(k_reset, num_episodes)
-        # unbatched index: a real switch, only the chosen reset runs
-        state = jax.vmap(lambda k: jax.lax.switch(case_index, resets, k))(keys)
-        false = jnp.zeros((num_episodes,), bool)
-        return _Carry(state, actor.init(state), false, false, jnp.zeros((num_episodes,), jnp.int32),
-                      jnp.int32(0), k_run)
+    def where(mask, new, old):
+        return jax.tree.map(lambda n, o: jnp.where(mask.reshape(mask.shape + (1,) * (n.ndim - 1)), n, o), new, old)
 
-    def advance(carry: _Carry, t_end):
+    def start(rng):
+        ids = jnp.arange(worlds, dtype=jnp.int32)
+        state = reset(keys[ids], case_index[ids])
+        return _Pool(state, actor.init(state), ids, jnp.zeros(worlds, jnp.int32), jnp.int32(worlds),
+                     jnp.int32(0), jnp.zeros(num, bool), jnp.zeros(num, jnp.int32), rng)
+
+    def advance(pool: _Pool, n):
         def cond(c):
-            return (c.t < t_end) & ~jnp.all(c.done)
+            i, p = c
+            return (i < n) & (p.finished < num)
 
         def body(c):
-            key, k_act = jax.random.split(c.key)
-            action, memory = actor.act(c.state, c.memory, k_act)
-            nxt = step(c.state, action)
-            ended = (nxt.done > 0) & ~c.done
-            success = c.success | (ended & (nxt.metrics["success"] > 0))
-            steps = jnp.where(ended, c.t + 1, c.steps)
+            i, p = c
+            key, k_act = jax.random.split(p.key)
+            action, memory = actor.act(p.state, p.memory, k_act)
+            nxt = step(p.state, action)
+            active = p.episode >= 0
+            ended = active & (nxt.done > 0)
+            slot = jnp.where(ended, p.episode, num)  # num: out of range, dropped
+            success = p.success.at[slot].set(nxt.metrics["success"] > 0, mode="drop")
+            length = p.length.at[slot].set(p.age + 1, mode="drop")
+            # the worlds that ended take the next episodes, in world order
+            new_id = p.next_episode + jnp.cumsum(ended.astype(jnp.int32)) - 1
+            refill = ended & (new_id < num)
+            episode = jnp.where(ended, jnp.where(refill, new_id, -1), p.episode)
+            state, memory = where(active, nxt, p.state), where(active, memory, p.memory)
 
-            def keep(old, new):
-                mask = c.done.reshape(c.done.shape + (1,) * (new.ndim - 1))
-                return jnp.where(mask, old, new)
+            def fresh(args):
+                state, memory = args
+                ids = jnp.clip(new_id, 0, num - 1)
+                new_state = reset(keys[ids], case_index[ids])
+                return where(refill, new_state, state), where(refill, actor.init(new_state), memory)
 
-            state = jax.tree.map(keep, c.state, nxt)
-            memory = jax.tree.map(keep, c.memory, memory)
-            return _Carry(state, memory, c.done | (nxt.done > 0), success, steps, c.t + 1, key)
+            state, memory = jax.lax.cond(jnp.any(refill), fresh, lambda a: a, (state, memory))
+            age = jnp.where(refill, 0, p.age + active.astype(jnp.int32))
+            p = _Pool(state, memory, episode, age, p.next_episode + jnp.sum(refill, dtype=jnp.int32),
+                      p.finished + jnp.sum(ended, dtype=jnp.int32), success, length, key)
+            return i + 1, p
 
-        return jax.lax.while_loop(cond, body, carry)
+        return jax.lax.while_loop(cond, body, (jnp.int32(0), pool))[1]
 
     return jax.jit(start), jax.jit(advance)
 
 
-def run_cell(runner, key: jax.Array, max_steps: int, case_index: int = 0, chunk: int = DEFAULT_CHUNK,
+def run_pool(runner, rng: jax.Array, num_episodes: int, chunk: int = DEFAULT_CHUNK,
              on_progress: Optional[Callable[[int], None]] = None):
-    """Run one cell with runner = make_episode_runner(...). Returns (success (N,) bool,
-    steps (N,) int) as numpy."""
+    """Play every episode of runner = make_pool_runner(...). Returns (success (E,) bool,
+    length (E,) int) as numpy. on_progress(episodes ended) after every chunk."""
     start, advance = runner
-    carry = start(key, jnp.int32(case_index))
-    t = 0
-    while t < max_steps:
-        t = min(t + chunk, max_steps)
-        carry = advance(carry, jnp.int32(t))
+    pool = start(rng)
+    while True:
+        pool = advance(pool, jnp.int32(chunk))
+        finished = int(pool.finished)
         if on_progress is not None:
-            on_progress(int(carry.t))
-        if bool(jnp.all(carry.done)):
-            break
-    return np.asarray(carry.success), np.asarray(carry.steps)
+            on_progress(finished)
+        if finished >= num_episodes:
+            return np.asarray(pool.success), np.asarray(pool.length)
 
 
 # ------------------------------------------------------------------------------ methods
@@ -187,43 +224,44 @@ def method_actor(method: str, env, hierarchy=None) -> tuple[object, Actor]:
 
 
 def evaluate(methods: Sequence[str], noises: Sequence[float], cases: Sequence[int], episodes: int,
-             backend: str, checkpoints: Optional[dict] = None, seed: int = 0,
+             backend: str, checkpoints: Optional[dict] = None, seed: int = 0, worlds: Optional[int] = None,
              chunk: int = DEFAULT_CHUNK, progress: bool = True, hierarchies: Optional[dict] = None):
     """Every (method, noise, case) cell; returns [CellResult]. checkpoints: method -> dir
     (default DEFAULT_CHECKPOINTS); hierarchies: method -> loaded policy_io.Hierarchy
-    (skips loading)."""
+    (skips loading). worlds: pool size (default DEFAULT_WORLDS of the device kind)."""
     from tqdm.auto import tqdm
 
     from envs.lab import LabEnv
+    from hiker_jax.hierarchy import per_case_envs
 
     hierarchies = dict(hierarchies or {})
     for m in methods:
         if m in ("hiker", "roman") and m not in hierarchies:
             hierarchies[m] = load_method(m, (checkpoints or {}).get(m))
-    from hiker_jax.hierarchy import per_case_envs
-
+    if worlds is None:
+        worlds = DEFAULT_WORLDS["cpu" if jax.default_backend() == "cpu" else "accelerator"]
     cases = list(cases)
+    total = episodes * len(cases)
     results = []
-    bar = tqdm(total=len(methods) * len(noises) * len(cases), desc="cells", unit="cell", disable=not progress)
+    bar = tqdm(total=len(methods) * len(noises) * total, desc="episodes", unit="ep", disable=not progress)
     for method in methods:
         for noise in noises:
             # One program per (method, noise): the case only changes the reset.
+            bar.set_postfix_str(f"{METHOD_LABELS[method]} noise {noise} cm")
             labs = per_case_envs(LabEnv(case=cases[0], noise_cm=noise, backend=backend), cases)
             step_env, actor = method_actor(method, labs[0], hierarchies.get(method))
-            runner = make_episode_runner(step_env, actor, episodes, [e.reset for e in labs])
-            for index, case in enumerate(cases):
-                label = f"{METHOD_LABELS[method]} noise {noise} cm case {case}"
-                bar.set_postfix_str(label)
-                on_progress = (lambda t, label=label, cap=labs[0].max_steps: bar.set_postfix_str(
-                    f"{label} decision {t}/{cap}")) if progress else None
-                t0 = time.perf_counter()
-                success, steps = run_cell(runner, cell_key(seed, case, noise), labs[0].max_steps, index,
-                                          chunk, on_progress)
-                wall = time.perf_counter() - t0
-                mean_steps = float(steps[success].mean()) if success.any() else None
-                results.append(CellResult(method, float(noise), int(case), int(episodes), int(success.sum()),
+            keys, case_index = episode_keys(seed, cases, noise, episodes)
+            runner = make_pool_runner(step_env, actor, [e.reset for e in labs], keys, case_index, worlds)
+            done_before = bar.n
+            t0 = time.perf_counter()
+            success, length = run_pool(runner, jax.random.PRNGKey(seed), total, chunk,
+                                       (lambda f, b=done_before: bar.update(b + f - bar.n)) if progress else None)
+            wall = time.perf_counter() - t0
+            for i, case in enumerate(cases):
+                ok, steps = success[i * episodes:(i + 1) * episodes], length[i * episodes:(i + 1) * episodes]
+                mean_steps = float(steps[ok].mean()) if ok.any() else None
+                results.append(CellResult(method, float(noise), int(case), int(episodes), int(ok.sum()),
                                           mean_steps, wall, seed))
-                bar.update(1)
     bar.close()
     return results
 

@@ -128,3 +128,19 @@ def test_missing_checkpoint_names_the_path_and_the_command(tmp_path, capsys):
     assert _evaluate_module().main(["--noise", "0.5", "--checkpoint", str(missing), "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert str(missing) in err and "python train.py --config skill1" in err and "policy_io" in err
+
+
+def test_pool_results_do_not_depend_on_the_pool_size():
+    """A world that finishes takes the next episode; each episode's result depends only on
+    its key, so 1 world playing 3 episodes in turn equals 3 worlds at once."""
+    from envs.lab import LabEnv
+    from hiker_jax import evaluation
+
+    lab = LabEnv(case=1, noise_cm=1.0, backend="mujoco")
+    env, actor = evaluation.method_actor("expert", lab)
+    keys, case_index = evaluation.episode_keys(0, [1], 1.0, 3)
+    out = [evaluation.run_pool(evaluation.make_pool_runner(env, actor, [lab.reset], keys, case_index, w),
+                               jax.random.PRNGKey(0), 3) for w in (3, 1)]
+    np.testing.assert_array_equal(out[0][0], out[1][0])
+    np.testing.assert_array_equal(out[0][1], out[1][1])
+    assert out[0][0].all() and (out[0][1] > 1).all() and len(set(out[0][1].tolist())) > 1
