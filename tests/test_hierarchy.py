@@ -215,7 +215,7 @@ def _demo_file(path, kind, manip):
         actions=np.zeros((n, 4), np.float32), subtask=np.asarray(manip, np.int8),
         manip=np.asarray(manip, np.int8), chain=np.asarray([2 - m % 2 for m in manip], np.int8),
         episode_start=start, episode_group=np.array([7, 3], np.int8),
-        meta_json=np.array(json.dumps(dict(kind=kind, obs_size=OBS)))))
+        meta_json=np.array(json.dumps(dict(kind=kind, obs_size=OBS, scene_sha256_16=lab_demos._scene_hash())))))
 
 
 def test_planner_demos_are_labelled_with_the_skill_of_each_manipulation(tmp_path):
