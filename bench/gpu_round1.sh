@@ -9,8 +9,8 @@ nvidia-smi --query-gpu=name,memory.total --format=csv,noheader | tee "$out/gpu.t
 run() { local t=$1 name=$2; shift 2; echo "=== $name $(date -u +%T)"; timeout "$t" python3 "$@" 2>&1 | grep -v -i warp | tee "$out/$name.log"; }
 for b in "$@"; do case $b in
   networks) run 200 networks bench/networks.py --batches 4096,65536 --repeats 20 --json "$out/networks.json";;
-  env) run 300 env bench/env.py --worlds 1024 4096 16384 32768 --steps 50 --json "$out/env.json";;
-  train) run 300 train bench/train.py --config skill1 --num-envs 2048 --iterations 10 --json "$out/train.json";;
+  env) run 130 env bench/env.py --worlds 1024 4096 16384 32768 --steps 50 --json "$out/env.json";;
+  train) run 230 train bench/train.py --config skill1 --num-envs 2048 --iterations 5 --json "$out/train.json";;
   experts) run 500 experts bench/experts.py --episodes 1000 --json "$out/experts.json";;
 esac; done
 echo "=== done $(date -u +%T)"

@@ -205,10 +205,14 @@ def main(argv=None) -> int:
                "num_epochs": config.num_epochs, "iterations": args.iterations,
                "device": str(jax.devices()[0].device_kind), "jax": jax.__version__,
                "host": platform.node()}
-    results["ours"] = bench_ours(config, env, args.iterations)
-    results["pure_rollout"] = bench_rollout(config, env, args.iterations)
+    def measured(key, r):
+        results[key] = r
+        print(f"  {key}: {r['steps_per_s']:,.0f} env steps/s (compile {r.get('compile_s', float('nan')):.1f} s)", flush=True)
+
+    measured("ours", bench_ours(config, env, args.iterations))
+    measured("pure_rollout", bench_rollout(config, env, args.iterations))
     if not args.skip_brax:
-        results["brax_ppo"] = bench_brax_ppo(config, env, args.iterations)
+        measured("brax_ppo", bench_brax_ppo(config, env, args.iterations))
     ours = results["ours"]["steps_per_s"]
     results["ratio_ours_over_rollout"] = ours / results["pure_rollout"]["steps_per_s"]
     if "brax_ppo" in results:
