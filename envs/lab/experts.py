@@ -193,6 +193,11 @@ class _Map:
       top.append(d.geom(geom).xpos[2] + ext[2] - d.site(site).xpos[2])
     self.obstacle_half = np.array(half, np.float32)
     self.obstacle_top = np.array(top, np.float32)
+    # finger opening (0..1) when closed on each graspable object (its half width across y)
+    width = [float(m.geom("drawer_handle").size[0]), float(m.geom("cover").size[1]),
+             float(m.geom("door_handle").size[0]), float(m.geom("rack_handle").size[0]),
+             float(m.geom("vial").size[0])]
+    self.grasp_opening = np.array([(w + r_f - y_closed) / s.finger_travel for w in width], np.float32)
     # half length along which a held bar may slide in the fingers (a pad's radius inside its end)
     bar = lambda name: float(m.geom(name).size[1])
     self.grasp_half_length = np.array([bar("drawer_handle"), float(m.geom("cover").size[0]) - 0.01,
@@ -326,7 +331,10 @@ class ScriptedPolicy:
     """(holding, manipulation of the held object)."""
     near, across = self._between_fingers(est)
     which = jnp.argmin(jnp.where(near, across, jnp.inf))
-    holding = (est.closed > 0.5) & (jnp.max(est.force) > 0.15) & (est.opening > 0.03) & jnp.any(near)
+    # in contact: the pads feel it, or they stopped at the object's width (the touch
+    # sensors can read 0 for a decision while a grasp slides)
+    at_width = est.opening < jnp.asarray(self.map.grasp_opening)[which] + 0.08
+    holding = (est.closed > 0.5) & ((jnp.max(est.force) > 0.15) | at_width) & (est.opening > 0.03) & jnp.any(near)
     manip = jnp.array([1, 2, 3, 4, 5], jnp.int32)[which]
     manip = jnp.where((manip == 4) & done[4], 6, manip)  # the rack with the vial in it: Push
     return holding, manip
@@ -548,7 +556,10 @@ class ScriptedPolicy:
     approach = self._grasp_plan(est, RACK_HANDLE)
     goal = jnp.asarray(mp.conveyor_goal)
     xy = jnp.linalg.norm(goal[:2] - r[:2])
-    finished = xy < 0.004 + est.sigma
+    # finished once at the goal with the hand at rest (a grasp can slip along the handle
+    # while the rack slides: the estimate, which moves the rack with the hand, needs the
+    # measurements of a few still decisions to catch up)
+    finished = (xy < 0.004 + est.sigma) & (jnp.linalg.norm(est.vel) < 0.01)
     obj_target = jnp.array([goal[0] + 0.004, goal[1], goal[2]])
     target = jnp.where(finished, est.grip, est.grip + obj_target - r)
     vmax = jnp.where(xy < 0.03, 0.05, 0.12)
