@@ -58,6 +58,7 @@ import numpy as np
 
 from hiker_jax.nn.bspline import bspline_basis, bspline_local, dense_from_local
 from hiker_jax.nn.dyt import DyT, dyt_bounds
+from hiker_jax.nn.tree_paths import get_path, set_path
 
 logger = logging.getLogger(__name__)
 
@@ -328,19 +329,6 @@ def _layer_paths(grid, prefix=()):
             yield from _layer_paths(sub, prefix + (key,))
 
 
-def _get(tree, path):
-    for key in path:
-        tree = tree[key]
-    return tree
-
-
-def _set(tree, path, value):
-    """Functional update of a nested dict (copies along the path only)."""
-    if not path:
-        return value
-    out = dict(tree)
-    out[path[0]] = _set(tree[path[0]], path[1:], value)
-    return out
 
 
 def _log_saturation(name, lower, upper, max_basis):
@@ -424,9 +412,9 @@ def update_grid(variables, step):
     params, grid = variables["params"], variables["grid"]
     step = jnp.asarray(step)
     for path in list(_layer_paths(grid)):
-        layer_params, layer_grid = _update_layer(_get(params, path), _get(grid, path), step, "/".join(path))
-        params = _set(params, path, layer_params)
-        grid = _set(grid, path, layer_grid)
+        layer_params, layer_grid = _update_layer(get_path(params, path), get_path(grid, path), step, "/".join(path))
+        params = set_path(params, path, layer_params)
+        grid = set_path(grid, path, layer_grid)
     out = dict(variables)
     out["params"], out["grid"] = params, grid
     return out
@@ -440,7 +428,7 @@ def grid_stats(variables) -> dict[str, jax.Array]:
     stats = {}
     grid_tree = variables["grid"]
     for path in _layer_paths(grid_tree):
-        grid = _get(grid_tree, path)
+        grid = get_path(grid_tree, path)
         prefix = "/".join(path) + "/" if path else ""
         lower, upper = window_range(grid)
         stats[prefix + "active_basis"] = grid["hi"] - grid["lo"]

@@ -41,6 +41,7 @@ import jax.numpy as jnp
 
 from hiker_jax.nn.bspline import bspline_basis
 from hiker_jax.nn.dykan import BASE_ACTIVATIONS
+from hiker_jax.nn.tree_paths import get_path, set_path
 
 METHODS = ("qr", "qr_pivot")
 _GRID_KEYS = ("grid_start", "grid_step", "refit_error", "num_updates", "order")
@@ -240,18 +241,6 @@ def _ordered_layer_paths(grid):
     return sorted(_layer_paths(grid), key=key)
 
 
-def _get(tree, path):
-    for key in path:
-        tree = tree[key]
-    return tree
-
-
-def _set(tree, path, value):
-    if not path:
-        return value
-    out = dict(tree)
-    out[path[0]] = _set(tree[path[0]], path[1:], value)
-    return out
 
 
 def update_grid(
@@ -291,13 +280,13 @@ def update_grid(
         # refit layers 0 .. l-1 produce, so each refit sees the network it will serve.
         for path in _ordered_layer_paths(variables["grid"]):
             _, state = module.apply(variables, x, mutable=["intermediates"])
-            (layer_inputs,) = _get(state["intermediates"], path)["inputs"]
+            (layer_inputs,) = get_path(state["intermediates"], path)["inputs"]
             layer_params, layer_grid, _ = refit_layer(
-                _get(variables["params"], path), _get(variables["grid"], path), layer_inputs, order, method, ridge
+                get_path(variables["params"], path), get_path(variables["grid"], path), layer_inputs, order, method, ridge
             )
             variables = dict(variables)
-            variables["params"] = _set(variables["params"], path, layer_params)
-            variables["grid"] = _set(variables["grid"], path, layer_grid)
+            variables["params"] = set_path(variables["params"], path, layer_params)
+            variables["grid"] = set_path(variables["grid"], path, layer_grid)
         return variables
 
     step = jnp.asarray(step)
@@ -313,9 +302,9 @@ def grid_stats(variables) -> dict[str, jax.Array]:
     stats = {}
     grid_tree = variables["grid"]
     for path in _layer_paths(grid_tree):
-        grid = _get(grid_tree, path)
+        grid = get_path(grid_tree, path)
         prefix = "/".join(path) + "/" if path else ""
-        num_basis = _get(variables["params"], path)["coef"].shape[-1]
+        num_basis = get_path(variables["params"], path)["coef"].shape[-1]
         lower = grid["grid_start"] + grid["order"] * grid["grid_step"]
         upper = grid["grid_start"] + num_basis * grid["grid_step"]
         stats[prefix + "grid_lower"] = jnp.min(lower)
