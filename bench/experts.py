@@ -29,7 +29,8 @@ from envs.lab.experts_rollout import make_rollout, mixed_reset
 GROUPS = (1, 2, 3, 4, 5, 6, 7)
 
 
-def run_cells(kind: str, noise: float, episodes: int, backend: str, seed: int) -> dict:
+def run_cells(kind: str, noise: float, episodes: int, backend: str, seed: int,
+              max_decisions: int | None = None) -> dict:
   """kind 'subtask' or 'case': success per group at one noise level, one compiled rollout."""
   if kind == "subtask":
     envs = [LabEnv(subtasks=(g,), noise_cm=noise, backend=backend) for g in GROUPS]
@@ -39,7 +40,8 @@ def run_cells(kind: str, noise: float, episodes: int, backend: str, seed: int) -
   n = episodes * len(GROUPS)
   which = jnp.arange(n, dtype=jnp.int32) % len(GROUPS)
   reset = mixed_reset(envs)
-  run = make_rollout(env, scripted_policy(env), reset=lambda keys: reset(keys, which))
+  cap = env.max_steps if max_decisions is None else min(max_decisions, env.max_steps)
+  run = make_rollout(env, scripted_policy(env), steps=cap, reset=lambda keys: reset(keys, which))
   keys = jax.random.split(jax.random.fold_in(jax.random.PRNGKey(seed), int(noise * 100)), n)
   t0 = time.perf_counter()
   compiled = run.lower(keys).compile()
@@ -57,7 +59,7 @@ def run_cells(kind: str, noise: float, episodes: int, backend: str, seed: int) -
                          mean_decisions=float(lengths.mean()) if ok.any() else None,
                          max_decisions=int(out["length"][mine].max()))
   return dict(kind=kind, noise_cm=noise, cells=cells, compile_s=compile_s, wall_s=wall,
-              worlds=n, env_steps=int(out["length"].sum()))
+              worlds=n, env_steps=int(out["length"].sum()), decision_cap=cap)
 
 
 def table(results, kind, noises):
@@ -80,6 +82,9 @@ def main():
   ap.add_argument("--backend", default="mjx", choices=("mjx", "mujoco"))
   ap.add_argument("--only", choices=("subtask", "case"), default=None, help="run one table only")
   ap.add_argument("--seed", type=int, default=0)
+  ap.add_argument("--max-decisions", type=int, default=None,
+                  help="stop episodes after this many decisions (default: the env's cap, 800 / 2400); "
+                       "an episode not done by then counts as a failure")
   ap.add_argument("--json", default=None, help="write results here")
   args = ap.parse_args()
   kinds = ("subtask", "case") if args.only is None else (args.only,)
@@ -87,9 +92,9 @@ def main():
   t_all = time.perf_counter()
   for kind in kinds:
     for n in args.noise:
-      r = run_cells(kind, n, args.episodes, args.backend, args.seed)
+      r = run_cells(kind, n, args.episodes, args.backend, args.seed, args.max_decisions)
       results[(kind, n)] = r
-      print(f"[{kind} noise {n} cm] {r['worlds']} worlds: compile {r['compile_s']:.1f} s, run {r['wall_s']:.1f} s, "
+      print(f"[{kind} noise {n} cm] {r['worlds']} worlds, cap {r['decision_cap']}: compile {r['compile_s']:.1f} s, run {r['wall_s']:.1f} s, "
             f"{r['env_steps'] / r['wall_s']:.0f} env steps/s", flush=True)
   total = time.perf_counter() - t_all
   device = jax.devices()[0]

@@ -5,6 +5,7 @@
     action = policy(state, rng)                # stateless form, (4,) action
     es = policy.init(state)                    # stateful form (recommended):
     action, es = policy.step(state, es, rng)   #   a small ExpertState threaded explicitly
+    action, es, manip = policy.act(obs, es)    # the same on raw S, plus the manipulation
 
 Both forms are pure JAX (jit, vmap; MJX and C MuJoCo backends alike) and read nothing but
 `state.obs`, the noisy state S of observation.py, plus the scene's static map (where the
@@ -18,7 +19,11 @@ How it works
      give the gripper's world position (noise averaged over three); every object's world
      position follows. From those: drawer opening, door angle, which manipulations are
      done (with tolerances widened by the noise level), and which object the hand holds
-     (gripper closed, finger forces, object between the fingers).
+     (gripper closed, the pads touching it or standing at its width, the object between
+     them). The stateful form filters this estimate (`filtered`): the gripper moves by its
+     noise-free velocity, a held object (and what rests on it) moves with the gripper,
+     others stay, and each position moves 0.3 of the way to its new measurement, which
+     cuts the noise to ~0.42 of a single S (tolerances follow the remaining noise).
   2. Which manipulation: the one whose object the hand holds, else the first one of
      1..7 not done. The stateful form keeps that pointer monotone (ExpertState.pointer),
      so a noisy estimate of a finished manipulation cannot send the hand back to it, and
@@ -39,8 +44,8 @@ env.subtasks (right for the chains (1, 3, 5, 7), (2, 4, 6) and single subtasks; 
 seven it would go on to the next one), and its "done" tests have no memory. Use the
 stateful form for demonstrations and evaluation.
 
-Push (6): the expert holds the rack's handle and slides the rack along the belt (rack
-friction 0.5) to the conveyor end. A push with closed fingers on the handle's end
+Push (6): the expert holds the rack's handle and slides the rack along the belt to the
+conveyor end (feed-forward: the rack's sliding friction, read from the model). A push with closed fingers on the handle's end
 (tasks.PUSH_OFFSET) is possible but laterally unstable: the rack yaws off the fingers
 (measured: 0 of 20 episodes with a feedback push on S at 0.5 cm noise).
 """
