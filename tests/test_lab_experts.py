@@ -109,3 +109,11 @@ def test_mjx_backend_gives_the_same_actions():
     a, _ = jax.jit(jax.vmap(policy.step))(states, es, keys)
     actions.append(np.asarray(a))
   np.testing.assert_allclose(actions[0], actions[1], atol=2e-3)
+
+
+def test_expert_succeeds_on_mjx():
+  """The stateful expert inside one jitted, vmapped MJX rollout (button episodes, the
+  shortest: one MJX compile, ~40 s on CPU)."""
+  env = LabEnv(subtasks=(7,), noise_cm=0.5, backend="mjx")
+  out = jax.device_get(make_rollout(env, scripted_policy(env), steps=120)(jax.random.split(jax.random.PRNGKey(2), 2)))
+  assert out["success"].all(), out["length"]
