@@ -27,6 +27,14 @@ import os as _os
 if "MUJOCO_GL" not in _os.environ and not _os.environ.get("DISPLAY"):
   _os.environ["MUJOCO_GL"] = "egl"
 
+# mujoco-mjx 3.17 prints "Failed to import warp" to stdout when the optional Warp backend
+# is absent; we use MJX's JAX implementation only, so keep that line out of our CLIs.
+import contextlib as _contextlib  # noqa: E402
+import io as _io  # noqa: E402
+
+with _contextlib.redirect_stdout(_io.StringIO()):
+  from mujoco import mjx as _mjx  # noqa: E402,F401
+
 from envs.lab.env import LabEnv  # noqa: E402
 from envs.lab.observation import OBS_LAYOUT, OBS_SIZE, TARGETS
 from envs.lab.tasks import SUBTASK_NAMES, SUBTASKS
