@@ -11,7 +11,39 @@ from __future__ import annotations
 import os
 
 import jax
+import jax.numpy as jnp
 import orbax.checkpoint as ocp
+
+# Orbax refuses zero-size arrays (MJX's Data has some, e.g. `act` in a scene without
+# actuator state); they are stored as one-element placeholders and rebuilt on restore.
+_PLACEHOLDER = (1,)
+
+
+def _pack(state):
+    return jax.tree.map(lambda a: jnp.zeros(_PLACEHOLDER, a.dtype) if a.size == 0 else a, state)
+
+
+def _pack_abstract(abstract_state):
+    def one(s):
+        if s.size != 0:
+            return s
+        sharding = getattr(s, "sharding", None)
+        if isinstance(sharding, jax.sharding.NamedSharding):
+            sharding = jax.sharding.NamedSharding(sharding.mesh, jax.sharding.PartitionSpec())
+        return jax.ShapeDtypeStruct(_PLACEHOLDER, s.dtype, sharding=sharding)
+
+    return jax.tree.map(one, abstract_state)
+
+
+def _unpack(restored, abstract_state):
+    def one(r, s):
+        if s.size != 0:
+            return r
+        sharding = getattr(s, "sharding", None)
+        zeros = jnp.zeros(s.shape, s.dtype)
+        return jax.device_put(zeros, sharding) if sharding is not None else zeros
+
+    return jax.tree.map(one, restored, abstract_state)
 
 
 class Checkpointer:
@@ -23,7 +55,7 @@ class Checkpointer:
         )
 
     def save(self, iteration: int, state) -> None:
-        self.manager.save(int(iteration), args=ocp.args.StandardSave(state), force=True)
+        self.manager.save(int(iteration), args=ocp.args.StandardSave(_pack(state)), force=True)
         self.manager.wait_until_finished()
 
     def latest_step(self) -> int | None:
@@ -35,7 +67,8 @@ class Checkpointer:
         step = self.latest_step() if step is None else step
         if step is None:
             raise FileNotFoundError(f"no checkpoint under {self.directory}")
-        return self.manager.restore(step, args=ocp.args.StandardRestore(abstract_state))
+        restored = self.manager.restore(step, args=ocp.args.StandardRestore(_pack_abstract(abstract_state)))
+        return _unpack(restored, abstract_state)
 
     def close(self) -> None:
         self.manager.close()

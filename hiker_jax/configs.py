@@ -70,11 +70,17 @@ class TrainConfig:
     # --- behaviour cloning -------------------------------------------------------------
     bc_strength: float = 0.5
     bc_steps: int = 800_000
+    # Optional supervised start (not in ROMAN/ML-Agents): this many BC steps on the demos,
+    # minibatches of the PPO minibatch size, before the first rollout; the observation
+    # normaliser starts from the demonstration states. 0 = off.
+    bc_pretrain_steps: int = 0
+    bc_pretrain_learning_rate: float = 1e-3
     # --- run ---------------------------------------------------------------------------
     seed: int = 0
     log_every_iterations: int = 10
     checkpoint_every_iterations: int = 200
     keep_checkpoints: int = 3
+    max_minutes: Optional[float] = None  # stop (with a checkpoint) after this wall time
 
     @property
     def chain(self) -> str:
@@ -282,6 +288,10 @@ def validate(config: TrainConfig) -> None:
     positive = ("cpu_num_envs", "unroll_length", "num_minibatches", "num_epochs",
                 "total_env_steps", "log_every_iterations", "checkpoint_every_iterations",
                 "keep_checkpoints")
+    if config.bc_pretrain_steps < 0:
+        raise ConfigError(f"bc_pretrain_steps={config.bc_pretrain_steps} must be >= 0")
+    if config.max_minutes is not None and not config.max_minutes > 0:
+        raise ConfigError(f"max_minutes must be > 0 or none, got {config.max_minutes}")
     for key in positive:
         if getattr(config, key) <= 0:
             raise ConfigError(f"{key}={getattr(config, key)} must be a positive integer")

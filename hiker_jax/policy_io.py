@@ -309,16 +309,23 @@ def export_hierarchy(planner_run: str, out_dir: str) -> str:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m hiker_jax.policy_io",
-                                description="Export a trained hierarchy (planner + skills) for shipping.")
-    p.add_argument("--planner-run", required=True, help="the planner's run directory")
+    p = argparse.ArgumentParser(
+        prog="python -m hiker_jax.policy_io",
+        description="Export trained policies for shipping: a hierarchy (planner + its skills) "
+                    "or one skill run.")
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--planner-run", help="a planner's run directory (exports planner/ and skill1..K/)")
+    src.add_argument("--run", help="one skill's run directory (exports its actor only)")
     p.add_argument("--out", required=True, help="e.g. hiker_jax/checkpoints/hiker")
     args = p.parse_args(argv)
     try:
-        export_hierarchy(args.planner_run, args.out)
+        if args.planner_run:
+            export_hierarchy(args.planner_run, args.out)
+        else:
+            export_policy(load_policy(args.run), args.out)
     except (PolicyLoadError, FileExistsError) as e:
         p.error(str(e))
-    print(f"exported {args.planner_run} -> {args.out}")
+    print(f"exported {args.planner_run or args.run} -> {args.out}")
     return 0
 
 

@@ -72,3 +72,25 @@ def test_nan_loss_stops_and_keeps_last_good_checkpoint(setup, tmp_path):
     resumed = train(config, str(tmp_path / "nan"), env=env, demos=demos, agent=agent, resume=True, **QUIET)
     assert int(resumed.state.iteration) == 4
     assert all(np.isfinite(x).all() for x in jax.tree.leaves(jax.device_get(resumed.state.params)))
+
+
+def test_zero_size_leaves_round_trip(tmp_path):
+    # MJX's Data carries zero-size arrays (e.g. `act`); orbax alone refuses to save them.
+    state = {"act": jax.numpy.zeros((6, 0), jax.numpy.float32), "qpos": jax.numpy.arange(12.0).reshape(6, 2),
+             "step": jax.numpy.int32(3)}
+    ckpt = checkpoint.Checkpointer(str(tmp_path))
+    ckpt.save(1, state)
+    restored = ckpt.restore(jax.eval_shape(lambda: state))
+    ckpt.close()
+    assert restored["act"].shape == (6, 0) and restored["act"].dtype == np.float32
+    np.testing.assert_array_equal(restored["qpos"], state["qpos"])
+    assert int(restored["step"]) == 3
+
+
+def test_max_minutes_stops_with_a_checkpoint(setup, tmp_path):
+    env, demos, config, agent = setup
+    timed = dataclasses.replace(config, max_minutes=1e-6)  # out of time after the first iteration
+    result = train(timed, str(tmp_path / "run"), env=env, demos=demos, agent=agent, **QUIET)
+    assert int(result.state.iteration) == 1
+    assert checkpoint.Checkpointer(str(tmp_path / "run")).latest_step() == 1
+    assert len(result.history) == 1  # the partial log interval is written too

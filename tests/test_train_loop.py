@@ -107,3 +107,17 @@ def test_missing_demo_file_names_the_path_and_the_command(tmp_path):
         load_lab_demos(config)
     assert str(tmp_path / "chain2.npz") in str(e.value)
     assert "python -m envs.lab.demos --subtasks 2 4 6" in str(e.value)
+
+
+def test_behaviour_cloning_start_fits_the_demonstrations(tmp_path):
+    from toy_env import toy_setup
+    from hiker_jax.rl.loop import train
+
+    env, demos = toy_setup()
+    config = small_config("skill1", hidden=(8, 8), bc_pretrain_steps=200, bc_pretrain_learning_rate=3e-3)
+    agent = actor_critic.build(config, env.observation_size, env.action_size, total_iterations=4)
+    train(config, str(tmp_path / "run"), env=env, demos=demos, agent=agent, stop_after_iterations=1,
+          progress=False, say=lambda m: None)
+    losses = np.loadtxt(tmp_path / "run" / "bc_pretrain_loss.csv", skiprows=1)
+    assert losses.shape == (200,) and np.all(np.isfinite(losses))
+    assert losses[-20:].mean() < 0.5 * losses[:20].mean()

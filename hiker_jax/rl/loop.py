@@ -12,6 +12,7 @@ import dataclasses
 import json
 import math
 import os
+import time
 import typing
 from typing import Optional
 
@@ -115,12 +116,50 @@ def load_config(run_dir: str) -> configs.TrainConfig:
     return configs.TrainConfig(**fields)
 
 
-def _scalars(config, history_sums: dict, count: int) -> dict[str, float]:
+def _write_pretrain_curve(run_dir: str, losses: np.ndarray) -> None:
+    if jax.process_index() == 0:
+        np.savetxt(os.path.join(run_dir, "bc_pretrain_loss.csv"), losses, header="bc_pretrain_loss", fmt="%.6g",
+                   comments="")
+
+
+class EpisodeWindow:
+    """Per-subtask episode sums over the last `intervals` log intervals.
+
+    All worlds start together, so episodes that run to the time cap end in waves (every
+    max_steps / unroll_length iterations) and one interval's success rate swings between
+    the short successful episodes and a wave of timeouts. Over a window as long as the
+    episode cap every start time is represented: `*_window/` columns are the honest curve."""
+
+    def __init__(self, intervals: int):
+        self.intervals = max(1, int(intervals))
+        self._rows: list = []
+
+    def add(self, episodes, returns, successes) -> None:
+        self._rows.append((np.asarray(episodes, np.float64), np.asarray(returns, np.float64),
+                           np.asarray(successes, np.float64)))
+        self._rows = self._rows[-self.intervals:]
+
+    def scalars(self, config) -> dict[str, float]:
+        episodes, returns, successes = (sum(r[i] for r in self._rows) for i in range(3))
+        out, nan = {}, float("nan")
+        for i, s in enumerate(config.subtasks):
+            name = f"{s}_{SUBTASK_NAMES[s]}"
+            out[f"reward_window/{name}"] = float(returns[i] / episodes[i]) if episodes[i] > 0 else nan
+            out[f"success_window/{name}"] = float(successes[i] / episodes[i]) if episodes[i] > 0 else nan
+        total = episodes.sum()
+        out["reward_window/mean"] = float(returns.sum() / total) if total > 0 else nan
+        out["success_window/mean"] = float(successes.sum() / total) if total > 0 else nan
+        return out
+
+
+def _scalars(config, history_sums: dict, count: int, window: Optional[EpisodeWindow] = None) -> dict[str, float]:
     """Aggregate per-iteration metrics over a log interval into named scalars."""
     out = {}
     episodes = history_sums.pop("episodes")
     returns = history_sums.pop("episode_return_sum")
     successes = history_sums.pop("success_sum")
+    if window is not None:
+        window.add(episodes, returns, successes)
     nan = float("nan")  # no episode of that subtask ended in the interval
     for i, s in enumerate(config.subtasks):
         name = f"{s}_{SUBTASK_NAMES[s]}"
@@ -132,6 +171,8 @@ def _scalars(config, history_sums: dict, count: int) -> dict[str, float]:
     out["success/mean"] = float(successes.sum() / total) if total > 0 else nan
     for key, value in history_sums.items():
         out[key] = float(value / count)
+    if window is not None:
+        out.update(window.scalars(config))
     return out
 
 
@@ -189,6 +230,16 @@ def train(
         say(f"resumed {run_dir} at iteration {int(state.iteration)}, env step {int(state.env_steps)}")
     else:
         state = init(jax.random.PRNGKey(config.seed))
+        if config.bc_pretrain_steps > 0 and demos_device is not None:
+            say(f"behaviour-cloning start: {config.bc_pretrain_steps} steps on "
+                f"{demos.num_steps} demonstration steps")
+            state, pre = parallel.compile_pretrain(trainer, mesh)(state, demos_device)
+            losses = np.asarray(jax.device_get(pre["bc_pretrain_loss"]))
+            if not np.all(np.isfinite(losses)):
+                raise TrainingDiverged(f"bc_pretrain_loss is not finite (first bad step "
+                                       f"{int(np.argmin(np.isfinite(losses)))}); stopped before training")
+            say(f"behaviour-cloning start: loss {losses[0]:.4g} -> {losses[-1]:.4g}")
+            _write_pretrain_curve(run_dir, losses)
 
     if stop_after_iterations is not None:
         total_iterations = min(total_iterations, stop_after_iterations)
@@ -201,6 +252,9 @@ def train(
     if start < total_iterations:
         say(f"{total_iterations - start} iterations of {per_iteration} env steps "
             f"({config.num_envs} worlds x {config.unroll_length}); the first one compiles.")
+    started = time.perf_counter()
+    cap = getattr(env, "max_steps", 0) or 0  # episode cap in decisions (the lab: 800 / 2400)
+    window = EpisodeWindow(math.ceil(cap / (config.unroll_length * config.log_every_iterations)))
     try:
         for it in range(start, total_iterations):
             state, metrics = iteration(state, demos_device)
@@ -219,16 +273,29 @@ def train(
             done_iterations = it + 1
             steps = done_iterations * per_iteration
             if done_iterations % config.log_every_iterations == 0 or done_iterations == total_iterations:
-                scalars = _scalars(config, sums, count)
+                scalars = _scalars(config, sums, count, window)
                 scalars["iteration"] = done_iterations
                 history.append({"env_steps": steps, **scalars})
                 logger.log(steps, scalars)
                 sums, count = {}, 0
             else:
                 logger.advance(steps)
-            if done_iterations % config.checkpoint_every_iterations == 0 or done_iterations == total_iterations:
+            out_of_time = (config.max_minutes is not None
+                           and time.perf_counter() - started > 60.0 * config.max_minutes)
+            if out_of_time and done_iterations % config.log_every_iterations != 0:
+                scalars = _scalars(config, sums, count, window)  # log the partial interval too
+                scalars["iteration"] = done_iterations
+                history.append({"env_steps": steps, **scalars})
+                logger.log(steps, scalars)
+                sums, count = {}, 0
+            if (done_iterations % config.checkpoint_every_iterations == 0
+                    or done_iterations == total_iterations or out_of_time):
                 ckpt.save(done_iterations, state)
                 last_saved = done_iterations
+            if out_of_time:
+                say(f"max_minutes={config.max_minutes} reached after iteration {done_iterations} "
+                    f"(env step {steps}); stopped with a checkpoint (continue with --resume {run_dir}).")
+                break
     finally:
         logger.close()
         ckpt.close()

@@ -74,6 +74,16 @@ def compile_trainer(trainer, mesh: Mesh):
     return init, iteration, state_sh
 
 
+@functools.lru_cache(maxsize=4)
+def compile_pretrain(trainer, mesh: Mesh):
+    """pretrain(state, demos) -> (state, {"bc_pretrain_loss": (steps,)}), jitted like the iteration."""
+    abstract = jax.eval_shape(trainer.init, jax.random.PRNGKey(0))
+    state_sh = train_state_shardings(abstract, mesh, trainer.num_envs)
+    rep = replicated(mesh)
+    return jax.jit(trainer.pretrain, in_shardings=(state_sh, rep), out_shardings=(state_sh, rep),
+                   donate_argnums=(0,))
+
+
 def put_replicated(tree, mesh: Mesh):
     """Host arrays (the same on every process) -> arrays replicated over the mesh."""
     sharding = replicated(mesh)

@@ -155,6 +155,38 @@ class Trainer:
         )
         return total, aux
 
+    def pretrain(self, ts: TrainState, demos: dict) -> tuple[TrainState, dict]:
+        """config.bc_pretrain_steps supervised BC steps on the actor before any rollout
+        (Adam at bc_pretrain_learning_rate, minibatches of the PPO minibatch size, each
+        followed by the networks' `update` on the minibatch, as in training). The
+        normaliser first absorbs the demonstration states so the actor learns on the
+        inputs it will see. Returns the state and {"bc_pretrain_loss": (steps,)}."""
+        cfg = self.config
+        stats = normalize.update(ts.obs_stats, demos["obs"]) if cfg.normalize_observations else ts.obs_stats
+        batch = self.steps_per_iteration // cfg.num_minibatches
+        optimizer = optax.adam(cfg.bc_pretrain_learning_rate)
+        n_demo = demos["obs"].shape[0]
+
+        def step(carry, inputs):
+            params, net_state, opt_state = carry
+            key, i = inputs
+            idx = jax.random.randint(key, (batch,), 0, n_demo)
+            x = self._normalize(stats, demos["obs"][idx])
+            a = jnp.clip(demos["actions"][idx], -1.0, 1.0)
+            loss, grads = jax.value_and_grad(self._bc_loss)(params["actor"], net_state, x, a)
+            updates, opt_state = optimizer.update(grads, opt_state)
+            params = dict(params, actor=optax.apply_updates(params["actor"], updates))
+            params, net_state = self.agent.update_state(params, net_state, i, x)
+            return (params, net_state, opt_state), loss
+
+        rng, key = jax.random.split(ts.rng)
+        steps = cfg.bc_pretrain_steps
+        (params, net_state, _), losses = jax.lax.scan(
+            step, (ts.params, ts.net_state, optimizer.init(ts.params["actor"])),
+            (jax.random.split(key, steps), jnp.arange(1, steps + 1)))
+        return ts.replace(params=params, net_state=net_state, obs_stats=stats, rng=rng), {
+            "bc_pretrain_loss": losses}
+
     def iteration(self, ts: TrainState, demos: Optional[dict]) -> tuple[TrainState, dict]:
         """demos: {"obs": (N, D), "actions": (N, A)} or None (then no GAIL and no BC)."""
         cfg, agent = self.config, self.agent

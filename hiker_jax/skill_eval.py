@@ -1,0 +1,112 @@
+"""Deterministic success of a trained skill on the skill episodes of its manipulations.
+
+The policy acts by its mean (no sampling), as it does inside the hierarchy. One jitted,
+vmapped rollout covers every manipulation of the skill (world i plays manipulation
+subtasks[i % K]) with per-world done masking (envs.lab.experts_rollout.make_rollout), so
+`episodes` gives exactly that many episodes per manipulation. Seeds: the same keys as
+bench/experts.py for the same seed and noise, so a skill meets the expert's episodes.
+
+    python -m hiker_jax.skill_eval --policy runs/skill1_seed0 --noise 0.5 --episodes 1000
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+import time
+from typing import Optional, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class MeanActor:
+    """A Policy in the expert's rollout interface (init / act), acting by its mean."""
+
+    policy: object  # hiker_jax.policy_io.Policy
+
+    def init(self, state):
+        return jnp.zeros((), jnp.int32)
+
+    def act(self, obs: jax.Array, memory: jax.Array):
+        action = jnp.clip(self.policy.mean(obs), -1.0, 1.0)
+        return action, memory, jnp.int32(0)
+
+
+def evaluate_skill(policy, subtasks: Sequence[int], noise_cm: float, episodes: int, backend: str,
+                   seed: int = 0, max_decisions: Optional[int] = None) -> dict:
+    """{subtask: {"episodes", "success", "mean_decisions"}} plus "_wall_s" and "_compile_s"."""
+    from envs.lab import LabEnv
+    from envs.lab.experts_rollout import make_rollout, mixed_reset
+
+    subtasks = tuple(int(s) for s in subtasks)
+    envs = [LabEnv(subtasks=(s,), noise_cm=noise_cm, backend=backend) for s in subtasks]
+    n = episodes * len(subtasks)
+    which = jnp.arange(n, dtype=jnp.int32) % len(subtasks)
+    reset = mixed_reset(envs)
+    steps = envs[0].max_steps if max_decisions is None else min(max_decisions, envs[0].max_steps)
+    run = make_rollout(envs[0], MeanActor(policy), steps=steps, reset=lambda keys: reset(keys, which))
+    keys = jax.random.split(jax.random.fold_in(jax.random.PRNGKey(seed), int(noise_cm * 100)), n)
+    t0 = time.perf_counter()
+    compiled = run.lower(keys).compile()
+    compile_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    out = jax.device_get(compiled(keys))
+    wall = time.perf_counter() - t0
+    which = np.asarray(which)
+    cells = {}
+    for i, s in enumerate(subtasks):
+        ok = out["success"][which == i]
+        lengths = out["length"][which == i][ok]
+        cells[s] = dict(episodes=int(ok.size), success=float(ok.mean()),
+                        mean_decisions=float(lengths.mean()) if ok.any() else None)
+    cells["_wall_s"], cells["_compile_s"] = wall, compile_s
+    return cells
+
+
+def main(argv=None) -> int:
+    from hiker_jax import policy_io
+
+    p = argparse.ArgumentParser(prog="python -m hiker_jax.skill_eval", description=__doc__.split("\n")[0])
+    p.add_argument("--policy", required=True, help="a skill's run directory or exported policy")
+    p.add_argument("--noise", type=float, nargs="+", default=[0.5], help="noise levels, cm")
+    p.add_argument("--episodes", type=int, default=1000, help="episodes per manipulation")
+    p.add_argument("--subtasks", type=int, nargs="+", default=None, help="default: the skill's chain")
+    p.add_argument("--backend", choices=("auto", "mjx", "mujoco"), default="auto")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", default=None, help="write the results here")
+    args = p.parse_args(argv)
+    if any(n < 0 for n in args.noise):
+        p.error(f"--noise must be >= 0 cm, got {args.noise}")
+    if args.episodes <= 0:
+        p.error(f"--episodes must be > 0, got {args.episodes}")
+    try:
+        policy = policy_io.load_policy(args.policy)
+    except policy_io.PolicyLoadError as e:
+        p.error(str(e))
+    subtasks = tuple(args.subtasks or policy.config.subtasks)
+    if any(s < 1 or s > 7 for s in subtasks):
+        p.error(f"--subtasks must be in 1..7, got {list(subtasks)}")
+    backend = args.backend if args.backend != "auto" else ("mjx" if jax.default_backend() != "cpu" else "mujoco")
+    results = {}
+    print(f"{policy.config.name} ({args.policy}), deterministic, {args.episodes} episodes per cell, "
+          f"backend {backend} on {jax.devices()[0].device_kind}")
+    print("noise_cm " + " ".join(f"{s:>8d}" for s in subtasks) + "   wall_s")
+    for noise in args.noise:
+        cells = evaluate_skill(policy, subtasks, noise, args.episodes, backend, args.seed)
+        results[str(noise)] = {str(k): v for k, v in cells.items()}
+        print(f"{noise:8.1f} " + " ".join(f"{100 * cells[s]['success']:7.1f}%" for s in subtasks)
+              + f"   {cells['_wall_s']:.1f}", flush=True)
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(dict(policy=args.policy, config=policy.config.name, episodes=args.episodes,
+                           backend=backend, device=jax.devices()[0].device_kind, seed=args.seed,
+                           results=results), f, indent=2)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

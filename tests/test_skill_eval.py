@@ -1,0 +1,34 @@
+"""Skill evaluation (hiker_jax.skill_eval): exact episode counts per manipulation, the same
+numbers from a run directory's export as from the policy in memory, clear CLI errors."""
+import jax
+import pytest
+
+from hiker_jax import configs, policy_io, skill_eval
+from hiker_jax.rl import normalize
+
+
+@pytest.fixture(scope="module")
+def policy():
+    config = configs.with_overrides(configs.get("skill1"), {"hidden": (8,)})
+    stats = normalize.init(52)
+    return policy_io.init_policy(config, 52, 4, jax.random.PRNGKey(0), obs_stats=stats)
+
+
+def test_counts_and_export_round_trip(policy, tmp_path):
+    cells = skill_eval.evaluate_skill(policy, (1, 7), 0.5, episodes=3, backend="mujoco", max_decisions=6)
+    assert cells[1]["episodes"] == 3 and cells[7]["episodes"] == 3
+    assert all(0.0 <= cells[s]["success"] <= 1.0 for s in (1, 7))
+    policy_io.export_policy(policy, str(tmp_path / "p"))
+    again = skill_eval.evaluate_skill(policy_io.load_policy(str(tmp_path / "p")), (1, 7), 0.5, episodes=3,
+                                      backend="mujoco", max_decisions=6)
+    assert {s: cells[s] for s in (1, 7)} == {s: again[s] for s in (1, 7)}
+
+
+def test_cli_errors(policy, tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        skill_eval.main(["--policy", str(tmp_path / "missing")])
+    assert "missing" in capsys.readouterr().err
+    policy_io.export_policy(policy, str(tmp_path / "p"))
+    for bad in (["--noise", "-1"], ["--episodes", "0"], ["--subtasks", "8"]):
+        with pytest.raises(SystemExit):
+            skill_eval.main(["--policy", str(tmp_path / "p"), *bad])
