@@ -1,17 +1,26 @@
 """Long-horizon evaluation (paper V-C, Fig. 6): success of a method per (noise, case) cell.
 
-A cell is `episodes` long-horizon episodes of one case at one noise level. All cells of
-one (method, noise) run in ONE jitted, vmapped program over a pool of worlds: a
-lax.while_loop over decisions in which a world whose episode ends (success, failure or
-the 240 s cap of 2400 decisions) starts the next episode not yet played, of any case, so
-the batch stays full and no world idles behind a slow straggler until the last episodes
-(idle worlds are then frozen); the loop stops once every episode has ended. Why a pool:
-MJX pays for every world of the batch at every step, finished or not, and a cell of 1,000
-episodes would otherwise run to the cap whenever one of them fails; and larger batches
-step faster per world (see DEFAULT_WORLDS). The case is data of the reset (lax.switch
-over per-case copies of one LabEnv); the noise level is a constant of LabEnv's program, so
-each (method, noise) compiles once. The Python side calls the program in chunks of
-`chunk` decisions only to move the progress bar.
+A cell is `episodes` long-horizon episodes of one case at one noise level. The cells of a
+group run in ONE jitted, vmapped program over a pool of worlds: a lax.while_loop over
+decisions in which a world whose episode ends (success, failure or the 240 s cap of 2400
+decisions) starts the next episode not yet played, of any cell of the group, so the batch
+stays full and no world idles behind a slow straggler until the last episodes (idle worlds
+are then frozen); the loop stops once every episode has ended. Why a pool: MJX pays for
+every world of the batch at every step, finished or not, and a cell of 1,000 episodes
+would otherwise run to the cap whenever one of them fails; and larger batches step faster
+per world (see DEFAULT_WORLDS). Case and noise level are data of the reset
+(LabEnv.reset_to(key, case=..., noise_cm=...), envs/lab/noise.py: a world keeps its
+episode's level in state.info), so a group compiles once: for "hiker" and "roman" the
+group is every (noise, case) cell of the method (one program per method); for "expert" it
+is every case of one noise level (one program per noise level), because the scripted
+expert's noise-aware tolerances are constants of its policy (experts.py reads
+env.noise_cm). A level given as data gives bit-identical noise to the same level given to
+LabEnv's constructor; a case given as data builds LabEnv(case=c)'s start scene up to
+float32 rounding (envs/lab/env.py), so episodes match the former per-case programs'
+statistically, not bit for bit; every method meets the episodes of the same keys (the
+same start scenes up to that rounding: XLA may fuse a reset differently in two methods'
+programs, as it could before). The Python side
+calls the program in chunks of `chunk` decisions only to move the progress bar.
 
 Methods: "hiker" (planner + 2 DyKAN skills), "roman" (planner + 7 MLP skills), both
 deterministic (policy means), and "expert" (envs.lab.experts' long-horizon scripted
@@ -81,7 +90,7 @@ class CellResult:
     episodes: int
     successes: int
     mean_success_steps: Optional[float]  # decisions to success, over successful episodes
-    group_wall_s: float  # wall time of its (method, noise) group (all its cases), compile included
+    group_wall_s: float  # wall time of the group it ran in (see module docstring), compile included
     seed: int
 
     @property
@@ -121,20 +130,25 @@ def episode_keys(seed: int, cases: Sequence[int], noise_cm: float, episodes: int
     return keys, case_index
 
 
-def make_pool_runner(env, actor: Actor, resets: Sequence[Callable], keys: jax.Array, case_index: jax.Array,
-                     worlds: int):
+def make_pool_runner(env, actor: Actor, resets, keys: jax.Array, case_index: jax.Array, worlds: int):
     """(start(rng) -> pool, advance(pool, n) -> pool), both jitted, for E = len(keys) episodes.
 
     env: the unbatched Brax env to step (a LabEnv, or MixedSkillEnv for a planner); actor
-    acts on the batched state; resets: one reset per case, episode e starts as
-    resets[case_index[e]](keys[e]). `worlds` worlds run at once (vmapped); a world whose
-    episode ends (success, failure, or the env's 240 s cap) starts the next episode not
-    yet started, so the batch stays full until the last episodes; idle worlds are frozen.
-    advance runs up to n decisions, or until every episode has ended. Each episode's
-    result depends only on its key, not on the pool size or the order of play."""
+    acts on the batched state; resets: either one reset per case, episode e starting as
+    resets[case_index[e]](keys[e]) (lax.switch), or one callable, episode e starting as
+    resets(keys[e], case_index[e]) (case_index then is any int32 label the callable reads,
+    e.g. a cell of a group: evaluate uses LabEnv.reset_to with the cell's case and noise
+    level as data). `worlds` worlds run at once (vmapped); a world whose episode ends
+    (success, failure, or the env's 240 s cap) starts the next episode not yet started, so
+    the batch stays full until the last episodes; idle worlds are frozen. advance runs up
+    to n decisions, or until every episode has ended. Each episode's result depends only on
+    its key (and label), not on the pool size or the order of play."""
     num = int(keys.shape[0])
     worlds = min(int(worlds), num)
-    reset = jax.vmap(lambda k, i: jax.lax.switch(i, list(resets), k))
+    if callable(resets):
+        reset = jax.vmap(resets)
+    else:
+        reset = jax.vmap(lambda k, i: jax.lax.switch(i, list(resets), k))
     step = jax.vmap(env.step)
 
     def where(mask, new, old):
@@ -232,7 +246,7 @@ def evaluate(methods: Sequence[str], noises: Sequence[float], cases: Sequence[in
     from tqdm.auto import tqdm
 
     from envs.lab import LabEnv
-    from hiker_jax.hierarchy import per_case_envs
+    from envs.lab import noise as lab_noise
 
     hierarchies = dict(hierarchies or {})
     for m in methods:
@@ -240,28 +254,45 @@ def evaluate(methods: Sequence[str], noises: Sequence[float], cases: Sequence[in
             hierarchies[m] = load_method(m, (checkpoints or {}).get(m))
     if worlds is None:
         worlds = DEFAULT_WORLDS["cpu" if jax.default_backend() == "cpu" else "accelerator"]
-    cases = list(cases)
+    cases, noises = [int(c) for c in cases], [float(n) for n in noises]
     total = episodes * len(cases)
     results = []
     bar = tqdm(total=len(methods) * len(noises) * total, desc="episodes", unit="ep", disable=not progress)
     for method in methods:
-        for noise in noises:
-            # One program per (method, noise): the case only changes the reset.
-            bar.set_postfix_str(f"{METHOD_LABELS[method]} noise {noise} cm")
-            labs = per_case_envs(LabEnv(case=cases[0], noise_cm=noise, backend=backend), cases)
-            step_env, actor = method_actor(method, labs[0], hierarchies.get(method))
-            keys, case_index = episode_keys(seed, cases, noise, episodes)
-            runner = make_pool_runner(step_env, actor, [e.reset for e in labs], keys, case_index, worlds)
+        if method not in METHODS:
+            raise ValueError(f"unknown method {method!r}; valid: {', '.join(METHODS)}")
+        # One program per group; the case and the noise level are data of the reset.
+        groups = [[n] for n in noises] if method == "expert" else [noises]
+        cells = {}
+        for group in groups:
+            bar.set_postfix_str(f"{METHOD_LABELS[method]} noise {', '.join(map(str, group))} cm")
+            lab = LabEnv(case=cases[0], noise_cm=group[0], backend=backend)
+            step_env, actor = method_actor(method, lab, hierarchies.get(method))
+            # cell j = (group[j // C], cases[j % C]); episode order: noise, case, episode
+            parts = [episode_keys(seed, cases, n, episodes) for n in group]
+            keys = jnp.concatenate([k for k, _ in parts])
+            cell = jnp.concatenate([i + g * len(cases) for g, (_, i) in enumerate(parts)])
+            cell_case = jnp.asarray(np.tile(cases, len(group)), jnp.int32)
+            cell_noise = jnp.asarray(np.repeat(np.arange(len(group)), len(cases)), jnp.int32)
+            table = lab_noise.levels(group)
+
+            def reset(key, j, lab=lab, cell_case=cell_case, cell_noise=cell_noise, table=table):
+                return lab.reset_to(key, case=cell_case[j], noise_cm=lab_noise.pick(table, cell_noise[j]))
+
+            runner = make_pool_runner(step_env, actor, reset, keys, cell, worlds)
             done_before = bar.n
             t0 = time.perf_counter()
-            success, length = run_pool(runner, jax.random.PRNGKey(seed), total, chunk,
+            success, length = run_pool(runner, jax.random.PRNGKey(seed), total * len(group), chunk,
                                        (lambda f, b=done_before: bar.update(b + f - bar.n)) if progress else None)
             wall = time.perf_counter() - t0
-            for i, case in enumerate(cases):
-                ok, steps = success[i * episodes:(i + 1) * episodes], length[i * episodes:(i + 1) * episodes]
-                mean_steps = float(steps[ok].mean()) if ok.any() else None
-                results.append(CellResult(method, float(noise), int(case), int(episodes), int(ok.sum()),
-                                          mean_steps, wall, seed))
+            for g, noise in enumerate(group):
+                for i, case in enumerate(cases):
+                    a = (g * len(cases) + i) * episodes
+                    ok, steps = success[a:a + episodes], length[a:a + episodes]
+                    mean_steps = float(steps[ok].mean()) if ok.any() else None
+                    cells[noise, case] = CellResult(method, noise, case, int(episodes), int(ok.sum()),
+                                                    mean_steps, wall, seed)
+        results.extend(cells[n, c] for n in noises for c in cases)
     bar.close()
     return results
 

@@ -26,8 +26,6 @@ that ROMAN's clamp-to-[0, 1]-times-10 gives, so either planner can select one sk
 """
 from __future__ import annotations
 
-import copy
-import inspect
 import os
 from typing import Sequence
 
@@ -158,40 +156,6 @@ class MixedSkillEnv(Wrapper):
         return self.env.step(state, self.mixed_action(state.obs, action))
 
 
-def with_case(env: Env, case: int) -> Env:
-    """A shallow copy of a long-horizon LabEnv (same scene and physics) that resets into
-    `case`. Its step is the original's: steps do not depend on the case."""
-    e = copy.copy(env)
-    e.case = case
-    if hasattr(e, "cases"):
-        e.cases = (case,)
-    return e
-
-
-def per_case_envs(env: Env, cases: Sequence[int]) -> list:
-    """[with_case(env, c) for c in cases], checking the cases."""
-    return [with_case(env, c) for c in check_cases(cases)]
-
-
-class CaseMixEnv(Wrapper):
-    """Long-horizon episodes whose case is drawn uniformly from `cases` at every reset.
-
-    Stand-in until LabEnv draws cases itself (see /work/coord/scene_requests.md): K shallow
-    copies of one LabEnv (sharing its scene and physics) differ only in `case`; reset picks
-    one with lax.switch. Under vmap that evaluates every copy's reset (K physics inits per
-    reset); steps are the lab's own (they do not depend on the case)."""
-
-    def __init__(self, env: Env, cases: Sequence[int]):
-        super().__init__(env)
-        self.cases = check_cases(cases)
-        self._per_case = per_case_envs(env, self.cases)
-
-    def reset(self, rng: jax.Array) -> State:
-        k_case, k_reset = jax.random.split(rng)
-        index = jax.random.randint(k_case, (), 0, len(self.cases))
-        return jax.lax.switch(index, [e.reset for e in self._per_case], k_reset)
-
-
 def check_cases(cases: Sequence[int]) -> tuple[int, ...]:
     cases = tuple(int(c) for c in cases)
     bad = [c for c in cases if c not in range(1, 8)]
@@ -201,15 +165,14 @@ def check_cases(cases: Sequence[int]) -> tuple[int, ...]:
 
 
 def make_long_horizon_env(cases: Sequence[int], noise_cm: float, backend: str) -> Env:
-    """A LabEnv of long-horizon episodes over `cases` (one case: LabEnv(case=c))."""
+    """A LabEnv of long-horizon episodes whose case is drawn uniformly from `cases` at
+    every reset (LabEnv(cases=...); one case: LabEnv(case=c), the same episodes)."""
     from envs.lab import LabEnv
 
     cases = check_cases(cases)
     if len(cases) == 1:
         return LabEnv(case=cases[0], noise_cm=noise_cm, backend=backend)
-    if "cases" in inspect.signature(LabEnv.__init__).parameters:
-        return LabEnv(cases=cases, noise_cm=noise_cm, backend=backend)
-    return CaseMixEnv(LabEnv(case=cases[0], noise_cm=noise_cm, backend=backend), cases)
+    return LabEnv(cases=cases, noise_cm=noise_cm, backend=backend)
 
 
 # ------------------------------------------------------------------------------ planner set-up

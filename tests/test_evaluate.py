@@ -144,3 +144,26 @@ def test_pool_results_do_not_depend_on_the_pool_size():
     np.testing.assert_array_equal(out[0][0], out[1][0])
     np.testing.assert_array_equal(out[0][1], out[1][1])
     assert out[0][0].all() and (out[0][1] > 1).all() and len(set(out[0][1].tolist())) > 1
+
+
+def test_one_program_per_method_over_noises_and_cases(planner_run, monkeypatch):
+    """Case and noise level are data of the reset: "hiker" runs every (noise, case) cell in
+    one pool program; the expert (noise-aware tolerances fixed in its policy) one per noise."""
+    from hiker_jax import evaluation
+
+    root, _ = planner_run
+    made = []
+    original = evaluation.make_pool_runner
+    monkeypatch.setattr(evaluation, "make_pool_runner",
+                        lambda *a, **k: made.append(len(a[3])) or original(*a, **k))
+    h = evaluation.load_method("hiker", str(root / "planner"))
+    cells = evaluation.evaluate(["hiker"], noises=[0.5, 1.0], cases=[1, 2], episodes=1, backend="mujoco",
+                                hierarchies={"hiker": h}, progress=False)
+    cells += evaluation.evaluate(["expert"], noises=[0.5, 1.0], cases=[1], episodes=1, backend="mujoco",
+                                 progress=False)
+    assert made == [4, 1, 1]  # episodes per program: hiker all 4 cells, the expert 1 per noise
+    assert [(c.method, c.noise_cm, c.case) for c in cells] == [
+        ("hiker", 0.5, 1), ("hiker", 0.5, 2), ("hiker", 1.0, 1), ("hiker", 1.0, 2),
+        ("expert", 0.5, 1), ("expert", 1.0, 1)]
+    assert len({c.group_wall_s for c in cells[:4]}) == 1
+    assert all(c.successes == 1 for c in cells[4:])  # the scripted expert presses case 1's button

@@ -108,17 +108,21 @@ def test_mixed_skill_env_steps_with_the_weighted_skill_actions(mixing):
         hierarchy.MixedSkillEnv(toy, skills[:1], mixing)
 
 
-def test_case_mix_env_draws_a_case_per_episode():
+def test_long_horizon_env_draws_a_case_per_episode():
     from envs.lab import LabEnv
 
-    env = hierarchy.CaseMixEnv(LabEnv(case=1, noise_cm=0.5, backend="mujoco"), (1, 4, 7))
+    env = hierarchy.make_long_horizon_env((1, 4, 7), 0.5, "mujoco")
+    assert isinstance(env, LabEnv) and env.cases == (1, 4, 7) and env.long_horizon
     keys = jax.random.split(jax.random.PRNGKey(0), 12)
     state = jax.jit(jax.vmap(env.reset))(keys)
-    drawn = np.array([(1, 4, 7)[int(jax.random.randint(jax.random.split(k)[0], (), 0, 3))] for k in keys])
+    drawn = np.asarray(state.info["case"])
     pointer = np.asarray(state.info["subtask"])
     # the long-horizon pointer starts at the case's first manipulation (or past it)
-    assert np.all(pointer >= 8 - drawn) and len(set(drawn)) == 3
+    assert set(drawn.tolist()) == {1, 4, 7}
+    assert np.all(pointer >= 8 - drawn)
     np.testing.assert_array_equal(pointer[drawn == 1], 7)
+    one = hierarchy.make_long_horizon_env((3,), 0.5, "mujoco")
+    assert one.case == 3 and one.cases == (3,)
     with pytest.raises(ValueError, match="give one or more of 1..7"):
         hierarchy.make_long_horizon_env((0, 3), 0.5, "mujoco")
 

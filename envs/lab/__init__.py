@@ -3,6 +3,8 @@
     from envs.lab import LabEnv, render
     env = LabEnv(subtasks=(1, 3, 5, 7), noise_cm=0.5, backend="mjx")   # or "mujoco"
     env = LabEnv(case=7, noise_cm=2.0)                                  # long horizon
+    env = LabEnv(cases=(1, 2, 3, 4, 5, 6, 7))        # long horizon, case drawn per episode
+    state = env.reset_to(key, case=3, noise_cm=1.5)  # case and noise level as data
 
 Files: assets/lab.xml (scene), config.py (timing, control, thresholds), scene.py (indices
 and constants read from the model), physics.py (MJX and C MuJoCo backends), tasks.py

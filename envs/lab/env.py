@@ -2,8 +2,27 @@
 
     env = LabEnv(subtasks=(1, 3, 5, 7), noise_cm=0.5, backend="mjx")   # skill episodes
     env = LabEnv(case=7, noise_cm=2.0, backend="mujoco")                # long horizon
+    env = LabEnv(cases=(1, 2, 3, 4, 5, 6, 7), noise_cm=2.0)              # case drawn per episode
     state = jax.jit(env.reset)(jax.random.PRNGKey(0))
     state = jax.jit(env.step)(state, jnp.zeros(4))
+    state = jax.jit(env.reset_to)(key, case=jnp.int32(3), noise_cm=jnp.float32(1.5))
+
+Long horizon: `cases=` draws the episode's case uniformly from the entries of `cases` at
+every reset (from the reset key; a repeated case is drawn more often); `case=c` is
+`cases=(c,)`. `reset_to(rng, case=None, noise_cm=None)` resets with a given case (long
+horizon; any of 1..7, may be traced) and/or noise level (a number, a traced () level in
+cm or a noise.NoiseLevel; default: the constructor's), so one compiled program can serve
+every case and noise level. Steps depend on neither the case nor `cases`; the noise level
+of an episode is data in state.info (noise.py), set at reset and kept by step.
+With the same key: a noise level given as a number or a noise.NoiseLevel (also one picked
+from a table by a traced index) gives bit-identical observations to LabEnv(noise_cm=n); a
+case given as a Python int is LabEnv(case=c)'s reset bit for bit; a traced case (and the
+case LabEnv(cases=...) draws) builds the same start scene as LabEnv(case=c) up to float32
+rounding: XLA simplifies the start-scene arithmetic differently when the scene row is
+data than when it is a constant (measured: last-bit differences, at most 3e-8 m, in a few
+qpos entries). Resting contacts can amplify that over steps, so such episodes are equal
+in distribution, not bit for bit (the former lax.switch over per-case envs under vmap did
+not reproduce the unbatched start scenes bit for bit either).
 
 One env step = one decision at 10 Hz (config.LabTiming). Episode state that must reset
 with the scene (subtask, start position, latches, step counter) lives in
@@ -13,6 +32,11 @@ pipeline_state and obs) restores it too; `state.info` mirrors it for readers:
                       manipulation not yet done (the scene's progress, latched)
   info["truncation"]  1.0 when the episode ended at its time cap
   info["rng"]         key for the observation noise of the next step
+  info["case"]        long horizon only: the episode's evaluation case 1..7 (int32)
+  info["noise_cm"]    the episode's noise level in cm (float32), and info["noise_scale"]
+                      (2,) float32: its clip bound n and sigma n / 3 in metres, which the
+                      observation noise uses (noise.NoiseLevel; computed on the host in
+                      float64 for a level given as a number, as before noise was data)
   metrics["success"]  1.0 once the episode's goal is met (the step that ends it)
 `done` is 1 at success, at the time cap (with truncation 1), when a skill episode's hand
 leaves 1.5 m around its start, or if the physics state stops being finite.
@@ -28,6 +52,7 @@ from brax.envs.base import Env, State
 from flax import struct
 
 from envs.lab import cases as cases_mod
+from envs.lab import noise as noise_mod
 from envs.lab import observation, tasks
 from envs.lab.config import LabControl, LabThresholds, LabTiming
 from envs.lab.physics import BACKENDS, PhysicsState, make_physics
@@ -65,7 +90,9 @@ class LabPipelineState:
 class LabEnv(Env):
   """See module docstring. Attributes for other code:
   obs_layout (name -> slice of S), targets (names of the 11 targets of S), timing,
-  control, thresholds, max_steps (episode cap in env steps), control_dt, scene.
+  control, thresholds, max_steps (episode cap in env steps), control_dt, scene,
+  subtasks (skill episodes) or cases (long horizon; case = cases[0] when it is one case,
+  else None), noise_cm (the default level), long_horizon.
   """
 
   def __init__(
@@ -74,6 +101,7 @@ class LabEnv(Env):
       noise_cm: float = 0.5,
       backend: str = "mjx",
       case: Optional[int] = None,
+      cases: Optional[Sequence[int]] = None,
       timing: LabTiming = LabTiming(),
       control: LabControl = LabControl(),
       thresholds: LabThresholds = LabThresholds(),
@@ -83,11 +111,23 @@ class LabEnv(Env):
       raise ValueError(f"unknown backend {backend!r}; valid backends: {', '.join(BACKENDS)}")
     if not isinstance(noise_cm, (int, float)) or not np.isfinite(noise_cm) or noise_cm < 0:
       raise ValueError(f"noise_cm must be a finite number >= 0 (centimetres), got {noise_cm!r}")
+    if case is not None and cases is not None:
+      raise ValueError("give either case= (one case) or cases= (a case drawn per episode), not both")
     if case is not None:
-      if subtasks is not None:
-        raise ValueError("give either subtasks= (skill episodes) or case= (long horizon), not both")
-      if case not in cases_mod.CASES:
+      if isinstance(case, bool) or case not in cases_mod.CASES:
         raise ValueError(f"case must be one of {cases_mod.CASES}, got {case!r}")
+      cases = (int(case),)
+    elif cases is not None:
+      cases = tuple(cases)
+      if not cases:
+        raise ValueError("cases is empty; give one or more of 1..7")
+      bad = [c for c in cases if isinstance(c, bool) or c not in cases_mod.CASES]
+      if bad:
+        raise ValueError(f"cases {bad} invalid; case must be one of {cases_mod.CASES}")
+      cases = tuple(int(c) for c in cases)
+    if cases is not None:
+      if subtasks is not None:
+        raise ValueError("give either subtasks= (skill episodes) or case=/cases= (long horizon), not both")
     else:
       subtasks = DEFAULT_SUBTASKS if subtasks is None else tuple(subtasks)
       if not subtasks:
@@ -98,13 +138,14 @@ class LabEnv(Env):
       if len(set(subtasks)) != len(subtasks):
         raise ValueError(f"subtasks {subtasks} has duplicates; give each of 1..7 at most once")
     self.subtasks = subtasks
-    self.case = case
+    self.cases = cases
+    self.case = cases[0] if cases is not None and len(cases) == 1 else None
     self.noise_cm = float(noise_cm)
     self.timing, self.control, self.thresholds = timing, control, thresholds
     self.scene = load_scene(timing, control)
     self.physics = make_physics(self.scene, backend, nthread=nthread)
     self._backend = backend
-    self.long_horizon = case is not None
+    self.long_horizon = cases is not None
     self.max_steps = timing.long_steps if self.long_horizon else timing.skill_steps
     self.control_dt = timing.control_dt
     self.obs_layout = dict(observation.OBS_LAYOUT)
@@ -128,10 +169,41 @@ class LabEnv(Env):
     return self.control_dt
 
   def reset(self, rng: jax.Array) -> State:
+    return self.reset_to(rng)
+
+  def reset_to(self, rng: jax.Array, case=None, noise_cm=None) -> State:
+    """reset(rng) with a given case and/or noise level (see the module docstring).
+
+    case: long horizon only; None draws it from `cases` (as reset does), else a case
+    1..7 (an int, checked, or a traced int32 scalar; any of 1..7, not only `cases`; a
+    traced value outside 1..7 is clamped into it). noise_cm: None (the constructor's
+    level), a number >= 0, a traced () level in cm, or a noise.NoiseLevel."""
     k_sub, k_scene, k_noise, k_next = jax.random.split(rng, 4)
+    if case is not None and not self.long_horizon:
+      raise ValueError("reset_to(case=...) needs a long-horizon LabEnv (case= or cases=)")
+    lvl = noise_mod.level(self.noise_cm if noise_cm is None else noise_cm)
     if self.long_horizon:
-      spec = jnp.asarray(cases_mod.CASE_STARTS[self.case - 1])
-      subtask = jnp.int32(8 - self.case)
+      if case is None:
+        if len(self.cases) == 1:
+          case = self.cases[0]
+        else:
+          case = jax.random.choice(k_sub, jnp.asarray(self.cases, jnp.int32))
+      elif isinstance(case, (int, np.integer)) and not isinstance(case, bool):
+        if case not in cases_mod.CASES:
+          raise ValueError(f"case must be one of {cases_mod.CASES}, got {case!r}")
+        case = int(case)
+      else:
+        case = jnp.asarray(case)
+        if case.shape != () or not jnp.issubdtype(case.dtype, jnp.integer):
+          raise ValueError(f"case must be an integer scalar 1..7, got {case!r}")
+        case = jnp.clip(case.astype(jnp.int32), 1, 7)
+      if isinstance(case, int):
+        spec = jnp.asarray(cases_mod.CASE_STARTS[case - 1])
+        subtask = jnp.int32(8 - case)
+      else:
+        spec = jnp.asarray(cases_mod.CASE_STARTS)[case - 1]
+        subtask = (8 - case).astype(jnp.int32)
+      case = jnp.asarray(case, jnp.int32)
     else:
       subtask = jax.random.choice(k_sub, jnp.asarray(self.subtasks, jnp.int32))
       spec = jnp.asarray(cases_mod.SUBTASK_STARTS)[subtask - 1]
@@ -154,15 +226,20 @@ class LabEnv(Env):
     )
     if self.long_horizon:
       ep = ep.replace(subtask=self._advance(ep.subtask, tasks.predicates(self.scene, self.thresholds, f), ep.activated))
-    obs = observation.observe(self.scene, f, ep.closed, ep.activated, ep.start, k_noise, self.noise_cm)
+    obs = observation.observe(self.scene, f, ep.closed, ep.activated, ep.start, k_noise, lvl)
     zero = jnp.float32(0.0)
+    info = {"subtask": ep.subtask, "truncation": zero, "rng": k_next}
+    if self.long_horizon:
+      info["case"] = case
+    info["noise_cm"] = jnp.asarray(lvl.cm, jnp.float32)
+    info["noise_scale"] = jnp.stack([jnp.asarray(lvl.bound, jnp.float32), jnp.asarray(lvl.sigma, jnp.float32)])
     return State(
         pipeline_state=LabPipelineState(phys, ep),
         obs=obs,
         reward=zero,
         done=zero,
         metrics={"success": zero},
-        info={"subtask": ep.subtask, "truncation": zero, "rng": k_next},
+        info=info,
     )
 
   def step(self, state: State, action: jax.Array) -> State:
@@ -228,7 +305,7 @@ class LabEnv(Env):
     ep = ep.replace(steps=steps, closed=closed, activated=activated)
 
     k_noise, k_next = jax.random.split(state.info["rng"])
-    obs = observation.observe(s, f, closed, activated, ep.start, k_noise, self.noise_cm)
+    obs = observation.observe(s, f, closed, activated, ep.start, k_noise, self._noise(state.info))
     obs = jnp.where(finite, obs, 0.0)
     info = dict(state.info)
     info.update(subtask=ep.subtask, truncation=(capped & ~terminal).astype(jnp.float32), rng=k_next)
@@ -240,6 +317,13 @@ class LabEnv(Env):
     )
 
   # ------------------------------------------------------------------ helpers
+  def _noise(self, info) -> noise_mod.NoiseLevel:
+    """The episode's noise level from state.info (the constructor's if info lacks it)."""
+    if "noise_scale" not in info:
+      return noise_mod.level(self.noise_cm)
+    scale = info["noise_scale"]
+    return noise_mod.NoiseLevel(cm=info.get("noise_cm", jnp.float32(self.noise_cm)), bound=scale[0], sigma=scale[1])
+
   def _advance(self, pointer, p, activated):
     """Long horizon: move the pointer past every manipulation that is done, in order."""
     done = tasks.chain_done(p, activated)

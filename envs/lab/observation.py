@@ -67,8 +67,9 @@ def spherical(rel: jax.Array) -> jax.Array:
   return jnp.concatenate([d, rel / jnp.maximum(d, 1e-6)], axis=-1)
 
 
-def observe(scene: Scene, f: tasks.Facts, closed, activated, start, key, noise_cm: float):
-  """S (OBS_SIZE,) float32 with fresh noise from key."""
+def observe(scene: Scene, f: tasks.Facts, closed, activated, start, key, noise_cm):
+  """S (OBS_SIZE,) float32 with fresh noise from key; noise_cm: a level in cm or a
+  noise.NoiseLevel (data; see noise.py)."""
   pos = target_positions(scene, f, start)
   noise = position_noise(key, (len(NOISY_TARGETS), 3), noise_cm)
   pos = pos.at[: len(NOISY_TARGETS)].add(noise)
