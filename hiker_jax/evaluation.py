@@ -347,7 +347,8 @@ def plot_heatmap(cells: Sequence[CellResult], path: str) -> None:
     import matplotlib.pyplot as plt
 
     methods = list(dict.fromkeys(c.method for c in cells))
-    fig, axes = plt.subplots(1, len(methods), figsize=(1.0 + 4.2 * len(methods), 3.4), squeeze=False)
+    fig, axes = plt.subplots(1, len(methods), figsize=(1.0 + 5.0 * len(methods), 3.4), squeeze=False,
+                             gridspec_kw={"wspace": 0.35})
     image = None
     for ax, m in zip(axes[0], methods):
         noises, cases, table = _grid(cells, m)
