@@ -1,0 +1,69 @@
+"""Diagnostic: the shipped HIKER skills under an oracle planner.
+
+The oracle mixes with the weights the planner's demonstrations label: the skill whose
+chain owns the scene's current manipulation (state.info["subtask"], the true progress
+pointer: privileged, not something a planner sees). Same episodes (keys) as evaluate.py
+for the same seed. It is not an upper bound: the pointer moves on the step a manipulation
+is done, so the oracle hands over before the finishing skill's return to the start that
+its skill episodes ended with (measured: it does worse than the learned planner on case 2).
+
+    python bench/oracle_planner.py --noise 0.5 2.0 --episodes 20
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+
+from hiker_jax import evaluation, hierarchy  # noqa: E402
+
+
+def oracle_action(state):
+    """(N,) pointer -> (N, 2) planner outputs: +1 for the owning chain, -1 for the other."""
+    chain = jnp.asarray(state.info["subtask"]) % 2  # odd manipulations: skill 1
+    return jnp.stack([2.0 * chain - 1.0, 1.0 - 2.0 * chain], axis=-1).astype(jnp.float32)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--noise", type=float, nargs="+", default=[0.5, 2.0])
+    p.add_argument("--cases", type=int, nargs="+", default=[1, 2, 3, 4, 5, 6, 7])
+    p.add_argument("--episodes", type=int, default=20)
+    p.add_argument("--checkpoint", default=evaluation.DEFAULT_CHECKPOINTS["hiker"])
+    p.add_argument("--seed", type=int, default=0)
+    args = p.parse_args(argv)
+    from envs.lab import LabEnv
+
+    backend = "mjx" if jax.default_backend() != "cpu" else "mujoco"
+    h = evaluation.load_method("hiker", args.checkpoint)
+    # sanity: the oracle labels agree with the planner's behaviour-cloning targets
+    labels = jnp.arange(1, 8)
+    assert (oracle_action(type("S", (), {"info": {"subtask": labels}})())
+            == hierarchy.planner_targets(labels, "hiker")).all()
+    worlds = evaluation.DEFAULT_WORLDS["cpu" if backend == "mujoco" else "accelerator"]
+    print(f"HIKER skills ({args.checkpoint}) under the oracle planner, {args.episodes} episodes per cell, {backend}")
+    print("noise  " + " ".join(f"Case {c}" for c in args.cases))
+    for noise in args.noise:
+        lab = LabEnv(case=args.cases[0], noise_cm=noise, backend=backend)
+        mixed = hierarchy.MixedSkillEnv(lab, h.skills, "hiker")
+        actor = evaluation.Actor.stateless(lambda state, key: oracle_action(state))
+        keys, cell = evaluation.episode_keys(args.seed, args.cases, noise, args.episodes)
+        cases = jnp.asarray(args.cases, jnp.int32)
+        runner = evaluation.make_pool_runner(mixed, actor, lambda key, j: lab.reset_to(key, case=cases[j]),
+                                             keys, cell, worlds)
+        t0 = time.perf_counter()
+        success, _ = evaluation.run_pool(runner, jax.random.PRNGKey(args.seed), args.episodes * len(args.cases))
+        rates = [100 * success[i * args.episodes:(i + 1) * args.episodes].mean() for i in range(len(args.cases))]
+        print(f"{noise:4.1f}   " + " ".join(f"{r:6.1f}" for r in rates) + f"   ({time.perf_counter() - t0:.0f} s)",
+              flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
