@@ -3,9 +3,9 @@
 The oracle mixes with the weights the planner's demonstrations label: the skill whose
 chain owns the scene's current manipulation (state.info["subtask"], the true progress
 pointer: privileged, not something a planner sees). Same episodes (keys) as evaluate.py
-for the same seed. It is not an upper bound: the pointer moves on the step a manipulation
-is done, so the oracle hands over before the finishing skill's return to the start that
-its skill episodes ended with (measured: it does worse than the learned planner on case 2).
+for the same seed. It is not an upper bound (measured: it does worse than the learned
+planner on case 2); a likely reason: the pointer moves on the step a manipulation is
+done, so the oracle hands over before the finishing skill's return to the start.
 
     python bench/oracle_planner.py --noise 0.5 2.0 --episodes 20
 """
