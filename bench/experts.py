@@ -19,12 +19,10 @@ import platform
 import time
 
 import jax
-import jax.numpy as jnp
-import numpy as np
 
 from envs.lab import LabEnv
 from envs.lab.experts import scripted_policy
-from envs.lab.experts_rollout import make_rollout, mixed_reset
+from envs.lab.experts_rollout import rollout_cells
 
 GROUPS = (1, 2, 3, 4, 5, 6, 7)
 
@@ -36,30 +34,10 @@ def run_cells(kind: str, noise: float, episodes: int, backend: str, seed: int,
     envs = [LabEnv(subtasks=(g,), noise_cm=noise, backend=backend) for g in GROUPS]
   else:
     envs = [LabEnv(case=g, noise_cm=noise, backend=backend) for g in GROUPS]
-  env = envs[0]
-  n = episodes * len(GROUPS)
-  which = jnp.arange(n, dtype=jnp.int32) % len(GROUPS)
-  reset = mixed_reset(envs)
-  cap = env.max_steps if max_decisions is None else min(max_decisions, env.max_steps)
-  run = make_rollout(env, scripted_policy(env), steps=cap, reset=lambda keys: reset(keys, which))
-  keys = jax.random.split(jax.random.fold_in(jax.random.PRNGKey(seed), int(noise * 100)), n)
-  t0 = time.perf_counter()
-  compiled = run.lower(keys).compile()
-  compile_s = time.perf_counter() - t0
-  t0 = time.perf_counter()
-  out = jax.device_get(compiled(keys))
-  wall = time.perf_counter() - t0
-  which = np.asarray(which)
-  cells = {}
-  for i, g in enumerate(GROUPS):
-    mine = which == i
-    ok = out["success"][mine]
-    lengths = out["length"][mine][ok]
-    cells[str(g)] = dict(episodes=int(mine.sum()), success=float(ok.mean()),
-                         mean_decisions=float(lengths.mean()) if ok.any() else None,
-                         max_decisions=int(out["length"][mine].max()))
-  return dict(kind=kind, noise_cm=noise, cells=cells, compile_s=compile_s, wall_s=wall,
-              worlds=n, env_steps=int(out["length"].sum()), decision_cap=cap)
+  key = jax.random.fold_in(jax.random.PRNGKey(seed), int(noise * 100))
+  r = rollout_cells(envs, scripted_policy(envs[0]), episodes, key, steps=max_decisions)
+  cells = {str(g): c for g, c in zip(GROUPS, r.pop("cells"))}
+  return dict(kind=kind, noise_cm=noise, cells=cells, **r)
 
 
 def table(results, kind, noises):

@@ -14,12 +14,10 @@ import argparse
 import dataclasses
 import json
 import sys
-import time
 from typing import Optional, Sequence
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -40,30 +38,15 @@ def evaluate_skill(policy, subtasks: Sequence[int], noise_cm: float, episodes: i
                    seed: int = 0, max_decisions: Optional[int] = None) -> dict:
     """{subtask: {"episodes", "success", "mean_decisions"}} plus "_wall_s" and "_compile_s"."""
     from envs.lab import LabEnv
-    from envs.lab.experts_rollout import make_rollout, mixed_reset
+    from envs.lab.experts_rollout import rollout_cells
 
     subtasks = tuple(int(s) for s in subtasks)
     envs = [LabEnv(subtasks=(s,), noise_cm=noise_cm, backend=backend) for s in subtasks]
-    n = episodes * len(subtasks)
-    which = jnp.arange(n, dtype=jnp.int32) % len(subtasks)
-    reset = mixed_reset(envs)
-    steps = envs[0].max_steps if max_decisions is None else min(max_decisions, envs[0].max_steps)
-    run = make_rollout(envs[0], MeanActor(policy), steps=steps, reset=lambda keys: reset(keys, which))
-    keys = jax.random.split(jax.random.fold_in(jax.random.PRNGKey(seed), int(noise_cm * 100)), n)
-    t0 = time.perf_counter()
-    compiled = run.lower(keys).compile()
-    compile_s = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    out = jax.device_get(compiled(keys))
-    wall = time.perf_counter() - t0
-    which = np.asarray(which)
-    cells = {}
-    for i, s in enumerate(subtasks):
-        ok = out["success"][which == i]
-        lengths = out["length"][which == i][ok]
-        cells[s] = dict(episodes=int(ok.size), success=float(ok.mean()),
-                        mean_decisions=float(lengths.mean()) if ok.any() else None)
-    cells["_wall_s"], cells["_compile_s"] = wall, compile_s
+    key = jax.random.fold_in(jax.random.PRNGKey(seed), int(noise_cm * 100))
+    r = rollout_cells(envs, MeanActor(policy), episodes, key, steps=max_decisions)
+    cells = {s: {k: c[k] for k in ("episodes", "success", "mean_decisions")}
+             for s, c in zip(subtasks, r["cells"])}
+    cells["_wall_s"], cells["_compile_s"] = r["wall_s"], r["compile_s"]
     return cells
 
 

@@ -7,10 +7,12 @@ tests, the demonstration recorder (demos.py) and bench/experts.py; MJX or C MuJo
 """
 from __future__ import annotations
 
+import time
 from typing import Callable, Optional, Sequence
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from envs.lab.experts import ScriptedPolicy
 
@@ -89,3 +91,36 @@ def make_rollout(env, policy: ScriptedPolicy, steps: Optional[int] = None, recor
     return out
 
   return jax.jit(run)
+
+
+def rollout_cells(envs: Sequence, policy, episodes: int, key: jax.Array,
+                  steps: Optional[int] = None) -> dict:
+  """`episodes` episodes of each env in `envs` (one scene and step, e.g. skill episodes of
+  different subtasks) in ONE compiled rollout: world i plays envs[i % K], reset from
+  split(key, K * episodes)[i]. policy: init/act as make_rollout's. Returns
+  {"cells": [{"episodes", "success", "mean_decisions", "max_decisions"}] in envs' order,
+   "compile_s", "wall_s", "worlds", "env_steps", "decision_cap"}."""
+  env = envs[0]
+  n = episodes * len(envs)
+  which = jnp.arange(n, dtype=jnp.int32) % len(envs)
+  reset = mixed_reset(envs)
+  cap = env.max_steps if steps is None else min(int(steps), env.max_steps)
+  run = make_rollout(env, policy, steps=cap, reset=lambda keys: reset(keys, which))
+  keys = jax.random.split(key, n)
+  t0 = time.perf_counter()
+  compiled = run.lower(keys).compile()
+  compile_s = time.perf_counter() - t0
+  t0 = time.perf_counter()
+  out = jax.device_get(compiled(keys))
+  wall = time.perf_counter() - t0
+  which = np.asarray(which)
+  cells = []
+  for i in range(len(envs)):
+    mine = which == i
+    ok = out["success"][mine]
+    lengths = out["length"][mine][ok]
+    cells.append(dict(episodes=int(mine.sum()), success=float(ok.mean()),
+                      mean_decisions=float(lengths.mean()) if ok.any() else None,
+                      max_decisions=int(out["length"][mine].max())))
+  return dict(cells=cells, compile_s=compile_s, wall_s=wall, worlds=n,
+              env_steps=int(out["length"].sum()), decision_cap=cap)
