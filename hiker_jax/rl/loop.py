@@ -240,6 +240,9 @@ def train(
                                        f"{int(np.argmin(np.isfinite(losses)))}); stopped before training")
             say(f"behaviour-cloning start: loss {losses[0]:.4g} -> {losses[-1]:.4g}")
             _write_pretrain_curve(run_dir, losses)
+        elif config.bc_pretrain_steps > 0:
+            say("bc_pretrain_steps ignored: this config uses no demonstrations "
+                "(bc_strength and gail_strength are 0)")
 
     if stop_after_iterations is not None:
         total_iterations = min(total_iterations, stop_after_iterations)
