@@ -275,7 +275,11 @@ def train(
             count += 1
             done_iterations = it + 1
             steps = done_iterations * per_iteration
-            if done_iterations % config.log_every_iterations == 0 or done_iterations == total_iterations:
+            out_of_time = (config.max_minutes is not None
+                           and time.perf_counter() - started > 60.0 * config.max_minutes)
+            # a run stopped by max_minutes logs its partial interval too
+            if (done_iterations % config.log_every_iterations == 0
+                    or done_iterations == total_iterations or out_of_time):
                 scalars = _scalars(config, sums, count, window)
                 scalars["iteration"] = done_iterations
                 history.append({"env_steps": steps, **scalars})
@@ -283,14 +287,6 @@ def train(
                 sums, count = {}, 0
             else:
                 logger.advance(steps)
-            out_of_time = (config.max_minutes is not None
-                           and time.perf_counter() - started > 60.0 * config.max_minutes)
-            if out_of_time and done_iterations % config.log_every_iterations != 0:
-                scalars = _scalars(config, sums, count, window)  # log the partial interval too
-                scalars["iteration"] = done_iterations
-                history.append({"env_steps": steps, **scalars})
-                logger.log(steps, scalars)
-                sums, count = {}, 0
             if (done_iterations % config.checkpoint_every_iterations == 0
                     or done_iterations == total_iterations or out_of_time):
                 ckpt.save(done_iterations, state)

@@ -53,6 +53,13 @@ def train_state_shardings(abstract_state, mesh: Mesh, num_envs: int):
 
 
 @functools.lru_cache(maxsize=4)
+def _shardings(trainer, mesh: Mesh):
+    """(TrainState shardings, replicated sharding) of a trainer on a mesh."""
+    abstract = jax.eval_shape(trainer.init, jax.random.PRNGKey(0))
+    return train_state_shardings(abstract, mesh, trainer.num_envs), replicated(mesh)
+
+
+@functools.lru_cache(maxsize=4)
 def compile_trainer(trainer, mesh: Mesh):
     """(init, iteration, state_shardings): jitted with the mesh's shardings.
 
@@ -61,9 +68,7 @@ def compile_trainer(trainer, mesh: Mesh):
     Cached per (trainer, mesh), so training the same set-up again (a notebook, a resume
     in the same process) reuses the compiled program.
     """
-    abstract = jax.eval_shape(trainer.init, jax.random.PRNGKey(0))
-    state_sh = train_state_shardings(abstract, mesh, trainer.num_envs)
-    rep = replicated(mesh)
+    state_sh, rep = _shardings(trainer, mesh)
     init = jax.jit(trainer.init, in_shardings=rep, out_shardings=state_sh)
     iteration = jax.jit(
         trainer.iteration,
@@ -77,9 +82,7 @@ def compile_trainer(trainer, mesh: Mesh):
 @functools.lru_cache(maxsize=4)
 def compile_pretrain(trainer, mesh: Mesh):
     """pretrain(state, demos) -> (state, {"bc_pretrain_loss": (steps,)}), jitted like the iteration."""
-    abstract = jax.eval_shape(trainer.init, jax.random.PRNGKey(0))
-    state_sh = train_state_shardings(abstract, mesh, trainer.num_envs)
-    rep = replicated(mesh)
+    state_sh, rep = _shardings(trainer, mesh)
     return jax.jit(trainer.pretrain, in_shardings=(state_sh, rep), out_shardings=(state_sh, rep),
                    donate_argnums=(0,))
 
