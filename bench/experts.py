@@ -2,12 +2,17 @@
 
 Cells: each manipulation's expert on its skill episodes (subtasks 1..7) and the
 long-horizon expert on evaluation cases 1..7, at each noise level. Per noise level two
-jitted, vmapped rollouts (lax.while_loop to the episode cap, per-world done masking):
-one for all seven subtasks (worlds i -> subtask 1 + i % 7) and one for all seven cases,
-so --episodes N gives exactly N episodes per cell. Prints the tables (success %, mean
-decisions of the successful episodes), wall times (compile and run), writes JSON.
+jitted, vmapped programs: one for all seven subtasks (episode i -> subtask 1 + i % 7) and
+one for all seven cases, so --episodes N gives exactly N episodes per cell. With
+--pool-worlds W > 0 (the default on an accelerator) W worlds play the episodes as a pool
+(hiker_jax.evaluation.make_pool_runner: a world whose episode ends starts the next one),
+so the run costs the sum of the episode lengths instead of the batch times its slowest
+episode; with 0, one world per episode runs a lax.while_loop to the episode cap with
+per-world done masking (envs/lab/experts_rollout.rollout_cells). Episode i resets from
+split(key, 7 N)[i] either way. Prints the tables (success %, mean decisions of the
+successful episodes), wall times (compile and run), writes JSON.
 
-    python bench/experts.py --episodes 1000 --json out/experts.json           # GPU, MJX
+    python bench/experts.py --episodes 1000 --json out/experts.json           # GPU, MJX, pooled
     python bench/experts.py --episodes 4 --backend mujoco --noise 0.5         # CPU smoke
 """
 from __future__ import annotations
@@ -27,15 +32,55 @@ from envs.lab.experts_rollout import rollout_cells
 GROUPS = (1, 2, 3, 4, 5, 6, 7)
 
 
+def pooled_cells(envs, policy, episodes: int, key: jax.Array, worlds: int, chunk: int = 200) -> dict:
+  """rollout_cells' results (same episodes: episode i plays envs[i % K] from
+  split(key, K * episodes)[i]) from a pool of `worlds` worlds."""
+  import jax.numpy as jnp
+  import numpy as np
+
+  from hiker_jax.evaluation import Actor, make_pool_runner
+
+  n = episodes * len(envs)
+  which = jnp.arange(n, dtype=jnp.int32) % len(envs)
+  keys = jax.random.split(key, n)
+  actor = Actor(init=jax.vmap(policy.init),
+                act=lambda state, memory, k: jax.vmap(policy.step)(state, memory))
+  start, advance = make_pool_runner(envs[0], actor, [e.reset for e in envs], keys, which, worlds)
+  t0 = time.perf_counter()
+  start_c = start.lower(key).compile()
+  pool = start_c(key)
+  advance_c = advance.lower(pool, jnp.int32(chunk)).compile()
+  compile_s = time.perf_counter() - t0
+  t0 = time.perf_counter()
+  pool = start_c(key)
+  while int(pool.finished) < n:
+    pool = advance_c(pool, jnp.int32(chunk))
+  wall = time.perf_counter() - t0
+  success, length = np.asarray(pool.success), np.asarray(pool.length)
+  which = np.asarray(which)
+  cells = []
+  for i in range(len(envs)):
+    mine = which == i
+    ok = success[mine]
+    cells.append(dict(episodes=int(mine.sum()), success=float(ok.mean()),
+                      mean_decisions=float(length[mine][ok].mean()) if ok.any() else None,
+                      max_decisions=int(length[mine].max())))
+  return dict(cells=cells, compile_s=compile_s, wall_s=wall, worlds=min(worlds, n),
+              env_steps=int(length.sum()), decision_cap=envs[0].max_steps)
+
+
 def run_cells(kind: str, noise: float, episodes: int, backend: str, seed: int,
-              max_decisions: int | None = None) -> dict:
-  """kind 'subtask' or 'case': success per group at one noise level, one compiled rollout."""
+              max_decisions: int | None = None, pool_worlds: int = 0) -> dict:
+  """kind 'subtask' or 'case': success per group at one noise level, one compiled program."""
   if kind == "subtask":
     envs = [LabEnv(subtasks=(g,), noise_cm=noise, backend=backend) for g in GROUPS]
   else:
     envs = [LabEnv(case=g, noise_cm=noise, backend=backend) for g in GROUPS]
   key = jax.random.fold_in(jax.random.PRNGKey(seed), int(noise * 100))
-  r = rollout_cells(envs, scripted_policy(envs[0]), episodes, key, steps=max_decisions)
+  if pool_worlds > 0 and max_decisions is None:
+    r = pooled_cells(envs, scripted_policy(envs[0]), episodes, key, pool_worlds)
+  else:
+    r = rollout_cells(envs, scripted_policy(envs[0]), episodes, key, steps=max_decisions)
   cells = {str(g): c for g, c in zip(GROUPS, r.pop("cells"))}
   return dict(kind=kind, noise_cm=noise, cells=cells, **r)
 
@@ -63,14 +108,19 @@ def main():
   ap.add_argument("--max-decisions", type=int, default=None,
                   help="stop episodes after this many decisions (default: the env's cap, 800 / 2400); "
                        "an episode not done by then counts as a failure")
+  ap.add_argument("--pool-worlds", type=int, default=None,
+                  help="worlds of the episode pool (default 8192 on an accelerator, 0 on a CPU); "
+                       "0: one world per episode, run to the slowest episode's end")
   ap.add_argument("--json", default=None, help="write results here")
   args = ap.parse_args()
+  if args.pool_worlds is None:
+    args.pool_worlds = 0 if jax.default_backend() == "cpu" else 8192
   kinds = ("subtask", "case") if args.only is None else (args.only,)
   results = {}
   t_all = time.perf_counter()
   for kind in kinds:
     for n in args.noise:
-      r = run_cells(kind, n, args.episodes, args.backend, args.seed, args.max_decisions)
+      r = run_cells(kind, n, args.episodes, args.backend, args.seed, args.max_decisions, args.pool_worlds)
       results[(kind, n)] = r
       print(f"[{kind} noise {n} cm] {r['worlds']} worlds, cap {r['decision_cap']}: compile {r['compile_s']:.1f} s, run {r['wall_s']:.1f} s, "
             f"{r['env_steps'] / r['wall_s']:.0f} env steps/s", flush=True)
@@ -85,7 +135,7 @@ def main():
   if args.json:
     os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
     payload = dict(backend=args.backend, device=device.device_kind, platform=platform.platform(),
-                   episodes_per_cell=args.episodes, seed=args.seed, total_wall_s=total,
+                   episodes_per_cell=args.episodes, seed=args.seed, pool_worlds=args.pool_worlds, total_wall_s=total,
                    results=[results[k] for k in results])
     with open(args.json, "w") as f:
       json.dump(payload, f, indent=1)
