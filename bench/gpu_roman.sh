@@ -37,7 +37,7 @@ wait
 echo "=== trained $(date -u +%T)"
 for k in 1 2 3 4 5 6 7; do grep -v -i warp "$logs/train_roman_skill$k.log" | grep -v '^  ' | tail -4; done
 for k in 1 2 3 4 5 6 7; do
-  python3 -m hiker_jax.policy_io --run runs/roman_skill${k}_seed0 --out runs/export/roman/skill$k 2>&1 | grep -v -i warp &
+  python3 -m hiker_jax.policy_io --run runs/roman_skill${k}_seed0 --out runs/export/roman/skill$k --weights-dtype float16 2>&1 | grep -v -i warp &
 done
 wait
 files="runs/export/roman runs/roman_logs"

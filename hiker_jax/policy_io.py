@@ -197,7 +197,7 @@ def load_policy(
     return Policy(
         config=config,
         agent=agent,
-        actor_params=as_jax(raw["actor"]),
+        actor_params=as_jax(_cast_floats(raw["actor"], np.float32)),  # float16 exports compute in float32
         actor_state=as_jax(raw["actor_state"]),
         log_std=jnp.asarray(raw["log_std"]),
         obs_stats=normalize.RunningStats(
@@ -224,15 +224,30 @@ def init_policy(config: configs.TrainConfig, observation_size: int, action_size:
 
 
 # ------------------------------------------------------------------------------ exporting
-def export_policy(policy: Policy, out_dir: str, config: Optional[configs.TrainConfig] = None) -> str:
+WEIGHT_DTYPES = ("float32", "float16")
+
+
+def _cast_floats(tree, dtype):
+    return jax.tree.map(
+        lambda x: np.asarray(x, dtype) if np.issubdtype(np.asarray(x).dtype, np.floating) else np.asarray(x), tree)
+
+
+def export_policy(policy: Policy, out_dir: str, config: Optional[configs.TrainConfig] = None,
+                  weights_dtype: str = "float32") -> str:
     """Write the small inference copy of `policy` to out_dir (config.json, policy/, policy.json).
-    config: what to write as config.json (default: the policy's own)."""
+    config: what to write as config.json (default: the policy's own). weights_dtype
+    "float16" stores the actor's parameters at half size (what is shipped for the 3 x 256
+    MLPs, to keep the package small); they load as float32, so the shipped policy is the
+    rounded one (its evaluation numbers are of that policy). The grid state, log-std and
+    normaliser stay float32."""
+    if weights_dtype not in WEIGHT_DTYPES:
+        raise ValueError(f"weights_dtype {weights_dtype!r}; valid: {', '.join(WEIGHT_DTYPES)}")
     os.makedirs(out_dir, exist_ok=True)
     target = os.path.abspath(os.path.join(out_dir, POLICY_SUBDIR))
     if os.path.exists(target):
         raise FileExistsError(f"{target} exists; remove it or export elsewhere")
     tree = {
-        "actor": jax.device_get(policy.actor_params),
+        "actor": _cast_floats(jax.device_get(policy.actor_params), weights_dtype),
         "actor_state": jax.device_get(policy.actor_state),
         "log_std": np.asarray(policy.log_std),
         "obs_stats": {"count": np.asarray(policy.obs_stats.count), "mean": np.asarray(policy.obs_stats.mean),
@@ -244,7 +259,7 @@ def export_policy(policy: Policy, out_dir: str, config: Optional[configs.TrainCo
         json.dump((config or policy.config).to_dict(), f, indent=2)
     with open(os.path.join(out_dir, "policy.json"), "w") as f:
         json.dump({"source": policy.source, "step": policy.step, "observation_size": policy.observation_size,
-                   "action_size": policy.action_size}, f, indent=2)
+                   "action_size": policy.action_size, "weights_dtype": weights_dtype}, f, indent=2)
     return out_dir
 
 
@@ -296,15 +311,15 @@ def load_hierarchy(path: str, *, observation_size: Optional[int] = None, train_h
     return Hierarchy(planner=planner, skills=skills, mixing=mixing, source=os.path.abspath(path))
 
 
-def export_hierarchy(planner_run: str, out_dir: str) -> str:
+def export_hierarchy(planner_run: str, out_dir: str, weights_dtype: str = "float32") -> str:
     """Export a trained planner run and the skills it was trained with into out_dir
     (planner/, skill1/ .. skillK/), the layout evaluate.py's --checkpoint reads."""
     h = load_hierarchy(planner_run)
     local = tuple(f"skill{k}" for k in range(1, len(h.skills) + 1))
     export_policy(h.planner, os.path.join(out_dir, "planner"),
-                  config=dataclasses.replace(h.planner.config, skill_runs=local))
+                  config=dataclasses.replace(h.planner.config, skill_runs=local), weights_dtype=weights_dtype)
     for name, skill in zip(local, h.skills):
-        export_policy(skill, os.path.join(out_dir, name))
+        export_policy(skill, os.path.join(out_dir, name), weights_dtype=weights_dtype)
     return out_dir
 
 
@@ -317,12 +332,14 @@ def main(argv=None) -> int:
     src.add_argument("--planner-run", help="a planner's run directory (exports planner/ and skill1..K/)")
     src.add_argument("--run", help="one skill's run directory (exports its actor only)")
     p.add_argument("--out", required=True, help="e.g. hiker_jax/checkpoints/hiker")
+    p.add_argument("--weights-dtype", choices=WEIGHT_DTYPES, default="float32",
+                   help="float16 halves the files (loaded back as float32)")
     args = p.parse_args(argv)
     try:
         if args.planner_run:
-            export_hierarchy(args.planner_run, args.out)
+            export_hierarchy(args.planner_run, args.out, args.weights_dtype)
         else:
-            export_policy(load_policy(args.run), args.out)
+            export_policy(load_policy(args.run), args.out, weights_dtype=args.weights_dtype)
     except (PolicyLoadError, FileExistsError) as e:
         p.error(str(e))
     print(f"exported {args.planner_run or args.run} -> {args.out}")

@@ -32,3 +32,23 @@ def test_cli_errors(policy, tmp_path, capsys):
     for bad in (["--noise", "-1"], ["--episodes", "0"], ["--subtasks", "8"]):
         with pytest.raises(SystemExit):
             skill_eval.main(["--policy", str(tmp_path / "p"), *bad])
+
+
+def test_float16_export_is_half_size_and_acts_like_the_float32_policy(tmp_path):
+    import os
+
+    import numpy as np
+
+    config = configs.get("roman_skill7")  # a 3 x 256 MLP, the size this is for
+    policy = policy_io.init_policy(config, 52, 4, jax.random.PRNGKey(1), obs_stats=normalize.init(52))
+    sizes = {}
+    for dtype in ("float32", "float16"):
+        policy_io.export_policy(policy, str(tmp_path / dtype), weights_dtype=dtype)
+        sizes[dtype] = sum(os.path.getsize(os.path.join(d, f)) for d, _, fs in os.walk(tmp_path / dtype) for f in fs)
+    assert sizes["float16"] < 0.6 * sizes["float32"]
+    half = policy_io.load_policy(str(tmp_path / "float16"))
+    assert all(x.dtype == np.float32 for x in jax.tree.leaves(half.actor_params))
+    obs = jax.random.normal(jax.random.PRNGKey(2), (64, 52))
+    np.testing.assert_allclose(np.asarray(half.mean(obs)), np.asarray(policy.mean(obs)), atol=2e-2)
+    with pytest.raises(ValueError, match="weights_dtype"):
+        policy_io.export_policy(policy, str(tmp_path / "bad"), weights_dtype="int8")
