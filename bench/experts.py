@@ -116,16 +116,28 @@ def main():
   if args.pool_worlds is None:
     args.pool_worlds = 0 if jax.default_backend() == "cpu" else 8192
   kinds = ("subtask", "case") if args.only is None else (args.only,)
+  device = jax.devices()[0]
   results = {}
   t_all = time.perf_counter()
+
+  def write_json():  # after every program, so a run cut short keeps what it measured
+    if not args.json:
+      return
+    os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
+    payload = dict(backend=args.backend, device=device.device_kind, platform=platform.platform(),
+                   episodes_per_cell=args.episodes, seed=args.seed, pool_worlds=args.pool_worlds,
+                   total_wall_s=time.perf_counter() - t_all, results=[results[k] for k in results])
+    with open(args.json, "w") as f:
+      json.dump(payload, f, indent=1)
+
   for kind in kinds:
     for n in args.noise:
       r = run_cells(kind, n, args.episodes, args.backend, args.seed, args.max_decisions, args.pool_worlds)
       results[(kind, n)] = r
       print(f"[{kind} noise {n} cm] {r['worlds']} worlds, cap {r['decision_cap']}: compile {r['compile_s']:.1f} s, run {r['wall_s']:.1f} s, "
             f"{r['env_steps'] / r['wall_s']:.0f} env steps/s", flush=True)
+      write_json()
   total = time.perf_counter() - t_all
-  device = jax.devices()[0]
   print(f"\nbackend {args.backend}, device {device.device_kind}, {args.episodes} episodes per cell, "
         f"total wall {total:.1f} s")
   for kind in kinds:
@@ -133,12 +145,6 @@ def main():
              else "long horizon: success of the chaining expert per evaluation case")
     print(f"\n{title}\n{table(results, kind, args.noise)}")
   if args.json:
-    os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
-    payload = dict(backend=args.backend, device=device.device_kind, platform=platform.platform(),
-                   episodes_per_cell=args.episodes, seed=args.seed, pool_worlds=args.pool_worlds, total_wall_s=total,
-                   results=[results[k] for k in results])
-    with open(args.json, "w") as f:
-      json.dump(payload, f, indent=1)
     print(f"\nwrote {args.json}")
 
 
