@@ -1,0 +1,66 @@
+"""Training cost per run against ROMAN's published training lengths (facts file: 16 M to
+320 M env steps per skill, 240 M for the planner, on 24 to 32 Unity copies).
+
+Reads each run directory's config.json, metrics.csv (last env_steps, steps/s) and, when
+there, train.log (bash `time`'s "real" line: the wall time including compilation), and
+prints one row per run. A card name is taken from --card (the run directories do not
+record it).
+
+    python experiments/cost.py results/h100-2026-12-12/skill1 results/h100-2026-12-12/skill2 --card "H100 80GB"
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import re
+
+ROMAN_STEPS = {"skill": (16e6, 320e6), "planner": (240e6, 240e6)}
+
+
+def wall_seconds(run: str):
+    path = os.path.join(run, "train.log")
+    if not os.path.exists(path):
+        return None
+    m = re.search(r"^real\s+(\d+)m([\d.]+)s", open(path).read(), re.M)
+    return 60 * int(m.group(1)) + float(m.group(2)) if m else None
+
+
+def last_row(run: str) -> dict:
+    with open(os.path.join(run, "metrics.csv")) as f:
+        rows = list(csv.DictReader(f))
+    return rows[-1] if rows else {}
+
+
+def row(run: str, card: str) -> dict:
+    config = json.load(open(os.path.join(run, "config.json")))
+    last = last_row(run)
+    steps = int(float(last.get("env_steps", 0) or 0))
+    kind = "planner" if config.get("mixing") else "skill"
+    lo, hi = ROMAN_STEPS[kind]
+    return dict(run=run, config=config["name"], card=card, worlds=config.get("num_envs"), env_steps=steps,
+                wall_s=wall_seconds(run), steps_per_s=float(last.get("steps_per_second") or "nan"),
+                roman_steps=f"{lo / 1e6:.0f} M" + ("" if lo == hi else f" - {hi / 1e6:.0f} M"),
+                fraction_of_roman_min=steps / lo)
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("runs", nargs="+")
+    p.add_argument("--card", default="?")
+    p.add_argument("--json", default=None)
+    args = p.parse_args(argv)
+    rows = [row(r, args.card) for r in args.runs]
+    print("| run | config | card | worlds | env steps | wall (s, with compile) | env steps/s | ROMAN's steps | ours / ROMAN's least |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        wall = f"{r['wall_s']:.0f}" if r["wall_s"] else "?"
+        print(f"| {r['run']} | {r['config']} | {r['card']} | {r['worlds']} | {r['env_steps']:,} | {wall} | "
+              f"{r['steps_per_s']:,.0f} | {r['roman_steps']} | {r['fraction_of_roman_min']:.2f} |")
+    if args.json:
+        json.dump(rows, open(args.json, "w"), indent=1)
+
+
+if __name__ == "__main__":
+    main()
