@@ -340,27 +340,8 @@ def write_json(cells: Sequence[CellResult], path: str, meta: dict) -> None:
 
 
 def plot_heatmap(cells: Sequence[CellResult], path: str) -> None:
-    """Fig. 6-like heat map: one panel per method, cases on x, noise on y, annotated %."""
-    import matplotlib
+    """Fig. 6-like heat map: one panel per method, cases on x, noise on y, annotated %
+    (hiker_jax.plots.plot_heatmap)."""
+    from hiker_jax import plots
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    methods = list(dict.fromkeys(c.method for c in cells))
-    fig, axes = plt.subplots(1, len(methods), figsize=(1.0 + 5.0 * len(methods), 3.4), squeeze=False,
-                             gridspec_kw={"wspace": 0.35})
-    image = None
-    for ax, m in zip(axes[0], methods):
-        noises, cases, table = _grid(cells, m)
-        image = ax.imshow(table, vmin=0, vmax=100, cmap="viridis", aspect="auto")
-        ax.set_xticks(range(len(cases)), [f"Case {c}" for c in cases], rotation=45, ha="right")
-        ax.set_yticks(range(len(noises)), [f"{n} cm" for n in noises])
-        ax.set_title(METHOD_LABELS[m])
-        for i in range(len(noises)):
-            for j in range(len(cases)):
-                v = table[i, j]
-                ax.text(j, i, f"{v:.1f}", ha="center", va="center", fontsize=8,
-                        color="black" if v > 60 else "white")
-    fig.colorbar(image, ax=axes[0].tolist(), label="success (%)")
-    fig.savefig(path, dpi=150, bbox_inches="tight")
-    plt.close(fig)
+    plots.plot_heatmap(cells, path, labels=METHOD_LABELS)

@@ -101,39 +101,8 @@ def _csv_value(value):
 
 
 def plot_reward_curves(csv_path: str, png_path: str) -> None:
-    """Mean episode extrinsic return per subtask and overall against env steps (Fig. 4 style)."""
-    import matplotlib
+    """Mean episode extrinsic return per subtask and overall against env steps (Fig. 4 style);
+    drawn by hiker_jax.plots.plot_reward_curves."""
+    from hiker_jax import plots
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    with open(csv_path, newline="") as f:
-        rows = list(csv.DictReader(f))
-    if not rows:
-        return
-    # Prefer the windowed columns (hiker_jax.rl.loop.EpisodeWindow) where the run has them.
-    windowed = any(k.startswith("reward_window/") for k in rows[0])
-    reward_prefix, success_prefix = ("reward_window/", "success_window/") if windowed else ("reward/", "success/")
-    keys = [k for k in rows[0] if k.startswith(reward_prefix)]
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-    for key in keys:
-        points = [(float(r["env_steps"]), float(r[key])) for r in rows if r.get(key) not in ("", None)]
-        points = [(s, v) for s, v in points if math.isfinite(v)]
-        if points:
-            axes[0].plot(*zip(*points), label=key.split("/", 1)[1])
-    success_keys = [k for k in rows[0] if k.startswith(success_prefix)]
-    for key in success_keys:
-        points = [(float(r["env_steps"]), float(r[key])) for r in rows if r.get(key) not in ("", None)]
-        points = [(s, v) for s, v in points if math.isfinite(v)]
-        if points:
-            axes[1].plot(*zip(*points), label=key.split("/", 1)[1])
-    span = " (window: one episode cap)" if windowed else ""
-    axes[0].set(xlabel="environment steps", ylabel="episode extrinsic return", title="reward" + span)
-    axes[1].set(xlabel="environment steps", ylabel="success rate", title="success" + span, ylim=(-0.02, 1.02))
-    for ax in axes:
-        ax.grid(alpha=0.3)
-        if ax.get_lines():
-            ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(png_path, dpi=120)
-    plt.close(fig)
+    plots.plot_reward_curves(csv_path, png_path)

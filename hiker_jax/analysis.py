@@ -1,0 +1,340 @@
+"""Data for the figures of hiker_jax.plots, read from run logs, evaluation JSON and checkpoints.
+
+- Run logs (Fig. 4): `find_runs` finds run directories (config.json + metrics.csv) under
+  folders, `group_runs` groups them by skill model, method and seed from their config.json.
+- Evaluation (Fig. 6): `load_evaluation` reads evaluate.py's --json, `load_skill_eval`
+  hiker_jax.skill_eval's.
+- Hidden states (Fig. 5): `load_networks` loads a skill's actor (exported policy or run
+  directory) and, from a run directory's full training checkpoint, both critics;
+  `collect_skill_states` rolls the skill out (its mean, as the planner runs it) and keeps
+  the states S it met, per manipulation; `first_hidden` applies a network's first hidden
+  layer; `tsne` maps them to 2-D (scikit-learn).
+- DyKAN internals: `dykan_layers`, `dyt_ranges`, `edge_functions`, `low_rank`.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+from typing import Any, Mapping, Optional, Sequence
+
+import numpy as np
+
+from hiker_jax import plots
+
+ROLES = ("actor", "critic_e", "critic_i")
+ROLE_LABELS = {"actor": "actor", "critic_e": "critic r_e", "critic_i": "critic r_i"}
+KAN_LABELS = {"kan_frozen": "KAN (1)", "kan_qr": "KAN (2)", "kan_qr_pivot": "KAN (3)",
+              "kan_qr_trainbase": "KAN (4)"}
+
+
+# ------------------------------------------------------------------------------ run logs
+@dataclasses.dataclass(frozen=True)
+class RunLog:
+    """One run directory's config.json (a dict) and metrics.csv columns (plots.read_metrics)."""
+
+    path: str
+    config: dict
+    columns: dict
+
+    @property
+    def seed(self) -> int:
+        return int(self.config.get("seed", 0))
+
+
+def find_runs(roots: Sequence[str]) -> list[str]:
+    """Every directory under `roots` (or a root itself) holding config.json and metrics.csv, sorted."""
+    found = set()
+    for root in roots:
+        for d, _, files in os.walk(root):
+            if "config.json" in files and "metrics.csv" in files:
+                found.add(os.path.normpath(d))
+    return sorted(found)
+
+
+def load_run(path: str) -> RunLog:
+    with open(os.path.join(path, "config.json")) as f:
+        config = json.load(f)
+    return RunLog(path=path, config=config, columns=plots.read_metrics(os.path.join(path, "metrics.csv")))
+
+
+def method_label(config: Mapping) -> str:
+    """The method of Fig. 4's legend, from a run's networks (not its name, so that
+    "skill1" and "skill1_dykan_0.1" are the same method)."""
+    if config.get("mixing"):
+        return f"planner ({config['mixing']})"
+    actor, critic = config.get("actor_network", ""), config.get("critic_network", "")
+    if actor == "dykan":
+        return f"DyKAN λ={config.get('grid_step')}"
+    if actor == "dykan_no_dyt":
+        return "DyKAN w/o DyT"
+    if actor in KAN_LABELS:
+        return KAN_LABELS[actor]
+    if critic == "multi_critic":
+        return "multi-critic MLP"
+    return {"mlp": "MLP", "mlp_dyt": "MLP + DyT"}.get(actor, actor or config.get("name", "?"))
+
+
+def chain_label(config: Mapping) -> str:
+    """Which model a run trains: "skill model 1" / "skill model 2" (HIKER's chains), a
+    planner, or the run's manipulations."""
+    from hiker_jax import configs
+
+    subtasks = tuple(config.get("subtasks", ()))
+    if config.get("mixing"):
+        return "planner"
+    for k, (name, chain) in enumerate(configs.CHAINS.items(), start=1):
+        if subtasks == tuple(chain):
+            return f"skill model {k}"
+    return "manipulations " + ",".join(map(str, subtasks))
+
+
+def group_runs(runs: Sequence[RunLog]) -> dict[str, dict[str, list[RunLog]]]:
+    """{model (chain_label): {method (method_label): [runs, by seed]}}, models and methods
+    in order of first appearance. Two runs of one method with the same seed are both kept."""
+    groups: dict[str, dict[str, list[RunLog]]] = {}
+    for run in runs:
+        groups.setdefault(chain_label(run.config), {}).setdefault(method_label(run.config), []).append(run)
+    for methods in groups.values():
+        for seeds in methods.values():
+            seeds.sort(key=lambda r: (r.seed, r.path))
+    return groups
+
+
+def describe_groups(groups: Mapping[str, Mapping[str, Sequence[RunLog]]]) -> str:
+    """One line per (model, method): its seeds and run directories."""
+    lines = []
+    for model, methods in groups.items():
+        for method, runs in methods.items():
+            seeds = ", ".join(str(r.seed) for r in runs)
+            lines.append(f"{model}: {method}: {len(runs)} run(s), seed(s) {seeds}: {', '.join(r.path for r in runs)}")
+    return "\n".join(lines)
+
+
+def curve_groups(groups: Mapping[str, Mapping[str, Sequence[RunLog]]]) -> dict:
+    """groups with each run replaced by its columns: what plots.plot_training_curves takes."""
+    return {model: {m: [r.columns for r in runs] for m, runs in methods.items()} for model, methods in groups.items()}
+
+
+# ------------------------------------------------------------------------------ evaluations
+def load_evaluation(path: str):
+    """evaluate.py's --json: (meta without the cells, [evaluation.CellResult])."""
+    from hiker_jax.evaluation import CellResult
+
+    with open(path) as f:
+        data = json.load(f)
+    fields = {f.name for f in dataclasses.fields(CellResult)}
+    cells = [CellResult(**{k: v for k, v in c.items() if k in fields}) for c in data["cells"]]
+    return {k: v for k, v in data.items() if k != "cells"}, cells
+
+
+def load_skill_eval(path: str) -> tuple[dict, dict[str, dict[int, float]]]:
+    """hiker_jax.skill_eval's --json: (meta, {"<noise> cm": {manipulation: success in [0, 1]}})."""
+    with open(path) as f:
+        data = json.load(f)
+    results = {f"{noise} cm": {int(k): v["success"] for k, v in cells.items() if not k.startswith("_")}
+               for noise, cells in data["results"].items()}
+    return {k: v for k, v in data.items() if k != "results"}, results
+
+
+# ------------------------------------------------------------------------------ networks
+@dataclasses.dataclass(frozen=True, eq=False)
+class NetworkSet:
+    """A skill's trained networks. policy: its hiker_jax.policy_io.Policy (actor, obs
+    normaliser, config); networks: {role: (registry Network, flax variables)}, the actor
+    always, the critics only from a run directory's training checkpoint."""
+
+    policy: Any
+    networks: dict
+
+    @property
+    def config(self):
+        return self.policy.config
+
+    def normalize(self, obs):
+        """S as the networks saw it in training (the run's observation normaliser)."""
+        from hiker_jax.rl import normalize
+
+        return normalize.normalize(self.policy.obs_stats, obs, self.policy.config.normalize_observations)
+
+
+def _latest_train_state(path: str) -> Optional[str]:
+    root = os.path.join(path, "checkpoints")
+    steps = sorted(int(d) for d in os.listdir(root) if d.isdigit()) if os.path.isdir(root) else []
+    if not steps:
+        return None
+    directory = os.path.join(root, str(steps[-1]))
+    item = os.path.join(directory, "default")  # CheckpointManager's single item
+    return item if os.path.isdir(item) else directory
+
+
+def load_networks(path: str) -> NetworkSet:
+    """The actor of an exported policy or run directory (policy_io.load_policy) and, when
+    `path` is a run directory with a training checkpoint (RUN/checkpoints/<iteration>/),
+    the extrinsic and intrinsic critics of the same iteration."""
+    import orbax.checkpoint as ocp
+
+    from hiker_jax import policy_io
+
+    policy = policy_io.load_policy(path)
+    networks = {"actor": (policy.agent.actor, {"params": policy.actor_params, **policy.actor_state})}
+    if not os.path.isdir(os.path.join(path, policy_io.POLICY_SUBDIR)):
+        state_dir = _latest_train_state(path)
+        if state_dir is not None:
+            with ocp.StandardCheckpointer() as ckptr:
+                raw = ckptr.restore(os.path.abspath(state_dir))
+            for role in ("critic_e", "critic_i"):
+                if role in raw.get("params", {}):
+                    networks[role] = (policy.agent.network(role),
+                                      {"params": raw["params"][role], **raw["net_state"][role]})
+    return NetworkSet(policy=policy, networks=networks)
+
+
+def first_hidden(network, variables, x):
+    """The first hidden layer's output of a registry network for inputs x (N, D): a
+    DyKAN / KAN layer's output (layer_0), or an MLP's first dense layer after its activation."""
+    from hiker_jax.nn import mlp
+
+    module = network.module
+    name = "dense_0" if isinstance(module, (mlp.MLP, mlp.MultiHeadCritic)) else "layer_0"
+    _, state = module.apply(variables, x, capture_intermediates=lambda m, method: m.name == name and method == "__call__",
+                            mutable=["intermediates"])
+    h = state["intermediates"][name]["__call__"][0]
+    if name == "dense_0":
+        h = mlp.ACTIVATIONS[module.activation](h)
+    return h
+
+
+def collect_skill_states(policy, samples: int, worlds: int, noise_cm: float = 0.5, backend: str = "mujoco",
+                         seed: int = 0, steps: Optional[int] = None, max_rounds: int = 20):
+    """States S met while `policy` (its mean, clipped, as the planner runs it) plays skill
+    episodes of each of its manipulations: `worlds` episodes per manipulation and round,
+    each up to `steps` decisions (default the episode cap), rounds until every
+    manipulation has `samples` states (or max_rounds), then `samples` drawn uniformly
+    without replacement. Returns (obs (N, D) float32, manipulation (N,) int32)."""
+    import jax
+    import jax.numpy as jnp
+
+    from envs.lab import LabEnv
+    from envs.lab.experts_rollout import make_rollout, mixed_reset
+    from hiker_jax.skill_eval import MeanActor
+
+    subtasks = tuple(policy.config.subtasks)
+    envs = [LabEnv(subtasks=(s,), noise_cm=noise_cm, backend=backend) for s in subtasks]
+    n = worlds * len(envs)
+    which = jnp.arange(n, dtype=jnp.int32) % len(envs)
+    reset = mixed_reset(envs)
+    run = make_rollout(envs[0], MeanActor(policy), steps=steps, record=True, reset=lambda k: reset(k, which))
+    kept = {s: [] for s in subtasks}
+    key = jax.random.PRNGKey(seed)
+    for _ in range(max_rounds):
+        key, sub = jax.random.split(key)
+        out = jax.device_get(run(jax.random.split(sub, n)))
+        valid, obs, label = out["valid"], out["obs"], out["pointer"]
+        for s in subtasks:
+            kept[s].append(obs[valid & (label == s)])
+        if all(sum(len(o) for o in kept[s]) >= samples for s in subtasks):
+            break
+    rng = np.random.default_rng(seed)
+    xs, ys = [], []
+    for s in subtasks:
+        o = np.concatenate(kept[s])
+        o = o[np.sort(rng.choice(len(o), size=min(samples, len(o)), replace=False))]
+        xs.append(o.astype(np.float32))
+        ys.append(np.full(len(o), s, np.int32))
+    return np.concatenate(xs), np.concatenate(ys)
+
+
+def tsne(h: np.ndarray, seed: int = 0, perplexity: float = 30.0, threads: Optional[int] = None) -> np.ndarray:
+    """2-D t-SNE of the rows of h (scikit-learn, PCA initialisation); the perplexity is
+    lowered for few points (it must stay below their number).
+
+    threads: OpenMP threads of scikit-learn's Barnes-Hut gradient, default all cores but
+    one. With every core busy (XLA's threads in the same process, other processes) its
+    spinning threads slow it down by an order of magnitude or more (measured on a 2-core
+    machine: 0.6 s with one thread, 30 s with two, for 240 points)."""
+    from sklearn.manifold import TSNE
+    from threadpoolctl import threadpool_limits
+
+    h = np.asarray(h, np.float64)
+    perplexity = min(perplexity, max(2.0, (len(h) - 1) / 3.0))
+    threads = max(1, (os.cpu_count() or 2) - 1) if threads is None else threads
+    with threadpool_limits(limits=threads, user_api="openmp"):
+        return TSNE(n_components=2, perplexity=perplexity, init="pca", random_state=seed).fit_transform(h)
+
+
+# ------------------------------------------------------------------------------ DyKAN
+def dykan_layers(variables) -> list[tuple[str, dict, dict]]:
+    """[(name, params, grid)] of a DyKAN network's layers, in order (layer_0 .. layer_L)."""
+    params, grid = variables["params"], variables["grid"]
+    names = sorted((k for k in grid if k.startswith("layer_")), key=lambda k: int(k.split("_")[1]))
+    return [(k, params[k], grid[k]) for k in names]
+
+
+def dyt_ranges(layer_params) -> tuple[np.ndarray, np.ndarray]:
+    """Per input channel, the range of the layer's DyT output: (-|gamma| + beta, |gamma| + beta)."""
+    gamma, beta = np.asarray(layer_params["dyt"]["gamma"]), np.asarray(layer_params["dyt"]["beta"])
+    return -np.abs(gamma) + beta, np.abs(gamma) + beta
+
+
+def window(layer_grid) -> tuple[float, float]:
+    """The input range of a layer's active grid window."""
+    from hiker_jax.nn.dykan import window_range
+
+    lo, hi = window_range(layer_grid)
+    return float(lo), float(hi)
+
+
+def _coefficients(layer_params, layer_grid):
+    b = np.asarray(layer_params["B"])
+    columns = np.arange(b.shape[-1])
+    active = (columns >= int(layer_grid["lo"])) & (columns < int(layer_grid["hi"]))
+    return np.asarray(layer_params["A"]), b * active
+
+
+def _basis(layer_grid, y, num_basis):
+    from hiker_jax.nn.bspline import bspline_basis
+
+    lo, hi = window(layer_grid)
+    return np.asarray(bspline_basis(np.clip(y, lo, hi), layer_grid["grid_start"], layer_grid["grid_step"],
+                                    num_basis, int(layer_grid["order"])))
+
+
+def edge_functions(layer_params, layer_grid, y: np.ndarray, base_activation: str = "silu"):
+    """Every edge (q, p) of one DyKAN layer as functions of its input y = DyT(x) (X,):
+    (spline (q, p, X), base (q, p, X)) with spline = sum_j C[q, p, j] B_j(y) (inputs
+    clamped to the active window, as the layer does) and base = W[q, p] b(y)."""
+    a_tensor, b_active = _coefficients(layer_params, layer_grid)
+    basis = _basis(layer_grid, y, b_active.shape[-1])  # (X, J)
+    spline = np.einsum("qpr,rj,xj->qpx", a_tensor, b_active, basis)
+    act = (lambda v: v / (1.0 + np.exp(-v))) if base_activation == "silu" else (lambda v: v)
+    base = np.asarray(layer_params["base_kernel"])[:, :, None] * act(np.asarray(y))[None, None, :]
+    return spline, base
+
+
+def low_rank(layer_params, layer_grid, y: np.ndarray):
+    """The low-rank factors of one layer: (components (r, X) = sum_j B[r, j] B_j(y),
+    A (q, p, r), singular values of C reshaped (q p, J))."""
+    a_tensor, b_active = _coefficients(layer_params, layer_grid)
+    components = b_active @ _basis(layer_grid, y, b_active.shape[-1]).T
+    c = np.einsum("qpr,rj->qpj", a_tensor, b_active).reshape(-1, b_active.shape[-1])
+    return components, a_tensor, np.linalg.svd(c, compute_uv=False)
+
+
+def obs_names(layout: Mapping[str, slice], size: int) -> list[str]:
+    """A name per entry of S from its layout: "vial.d", "vial.ux", ..., "grip_vel.0"."""
+    names = [str(i) for i in range(size)]
+    for name, sl in layout.items():
+        idx = range(size)[sl]
+        parts = ("d", "ux", "uy", "uz") if len(idx) == 4 else tuple(str(i) for i in range(len(idx)))
+        for i, part in zip(idx, parts):
+            names[i] = f"{name}.{part}" if len(idx) > 1 else name
+    return names
+
+
+def spherical_to_relative(obs: np.ndarray, sl: slice) -> np.ndarray:
+    """A target's position relative to the gripper (..., 3) from its (distance, unit
+    direction) entries of S."""
+    m = np.asarray(obs)[..., sl]
+    return m[..., :1] * m[..., 1:4]
+
