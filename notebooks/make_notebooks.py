@@ -1,18 +1,26 @@
 """Builds the .ipynb notebooks from the percent-format scripts beside them (`# %%` cells,
-`# %% [markdown]` for text) and executes them, so the shipped notebooks are known to run.
+`# %% [markdown]` for text) and executes them in the repository root, so the shipped
+notebooks are known to run and their outputs are those of that run. The notebooks write
+their figures to $HIKER_FIGURES (default docs/figures: the figures the README shows);
+HIKER_NB_SMALL=1 runs them at the test suite's small sizes.
 
-    python notebooks/make_notebooks.py            # all *.py notebooks here
+    python notebooks/make_notebooks.py                         # every notebook here
+    python notebooks/make_notebooks.py notebooks/02_dykan.py   # one
 """
 import pathlib
 import sys
+import time
 
 import nbformat
 from nbclient import NotebookClient
 
 HERE = pathlib.Path(__file__).parent
+ROOT = HERE.parent
 
 
 def to_notebook(source: str) -> nbformat.NotebookNode:
+    """The notebook of a percent-format script: a cell per `# %%` block; markdown blocks
+    lose their leading "# "."""
     nb = nbformat.v4.new_notebook()
     cells, kind, lines = [], None, []
 
@@ -36,14 +44,21 @@ def to_notebook(source: str) -> nbformat.NotebookNode:
     return nb
 
 
+def execute(nb: nbformat.NotebookNode, timeout: int = 1800) -> nbformat.NotebookNode:
+    """Run every cell top to bottom in a fresh python3 kernel started in the repository root
+    (it inherits this process's environment); raises CellExecutionError on the first error."""
+    NotebookClient(nb, timeout=timeout, kernel_name="python3", resources={"metadata": {"path": str(ROOT)}}).execute()
+    return nb
+
+
 def main(paths):
     for path in paths or sorted(HERE.glob("[0-9]*.py")):
         path = pathlib.Path(path)
-        nb = to_notebook(path.read_text())
-        NotebookClient(nb, timeout=900, kernel_name="python3", resources={"metadata": {"path": str(HERE.parent)}}).execute()
+        started = time.perf_counter()
+        nb = execute(to_notebook(path.read_text()))
         out = path.with_suffix(".ipynb")
         nbformat.write(nb, out)
-        print(f"wrote {out}")
+        print(f"wrote {out} ({time.perf_counter() - started:.0f} s)", flush=True)
 
 
 if __name__ == "__main__":

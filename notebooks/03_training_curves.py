@@ -1,0 +1,88 @@
+# %% [markdown]
+# # Training curves (the paper's Fig. 4) from run logs
+#
+# Fig. 4 of the paper: the extrinsic-reward curves of skill model 1 (manipulations 1, 3,
+# 5, 7) and skill model 2 (2, 4, 6), their average and each manipulation, for several
+# methods (DyKAN at three grid steps, DyKAN without DyT, four KAN variants, MLP,
+# multi-critic MLP, MLP + DyT), shaded over seeds.
+#
+# Here the curves come from whatever run directories (config.json + metrics.csv, as
+# train.py writes them) are found under `LOGS`: runs are grouped by skill model (their
+# manipulations), method (their networks) and seed, all read from config.json. A method
+# with several seeds is drawn as its mean with a min-max band; with one seed, as that run.
+# Add runs (e.g. `python train.py --config skill1_kan_qr --seed 1 --out runs/...`) and
+# point `HIKER_NB_LOGS` at them to compare methods.
+
+# %%
+import glob
+import os
+
+SMALL = os.environ.get("HIKER_NB_SMALL") == "1"  # the logs are small: nothing to shorten
+FIGURES = os.environ.get("HIKER_FIGURES", "docs/figures")
+LOGS = os.environ.get("HIKER_NB_LOGS", "results").split(os.pathsep)  # folders searched for runs
+
+# %%
+from hiker_jax import analysis, plots
+
+runs = [analysis.load_run(d) for d in analysis.find_runs(LOGS)]
+groups = analysis.group_runs(runs)
+print(analysis.describe_groups(groups))
+skills = {model: methods for model, methods in groups.items() if model.startswith("skill model")}
+planners = {model: methods for model, methods in groups.items() if model == "planner"}
+methods = sorted({m for ms in skills.values() for m in ms})
+seeds = {m: max(len(ms.get(m, [])) for ms in skills.values()) for m in methods}
+print(f"\n{len(methods)} method(s) with skill runs: " + ", ".join(f"{m} ({seeds[m]} seed(s))" for m in methods))
+if all(n == 1 for n in seeds.values()):
+    print("Every method has one seed here: the curves are single runs, without a band over seeds.")
+if len(methods) == 1:
+    print("One method only: Fig. 4's comparison needs runs of the other configs (python train.py --list).")
+
+# %% [markdown]
+# ## Extrinsic reward (Fig. 4)
+# Mean extrinsic return of the episodes that ended in the last episode-cap's worth of
+# decisions of every world (the `reward_window/` columns: every start time is
+# represented); runs logged before those columns existed use the per-interval `reward/`.
+# A successful episode's return includes the lab's success bonus.
+
+# %%
+fig = plots.plot_training_curves(analysis.curve_groups(skills), metric="reward", ylabel="episode extrinsic return")
+plots.show(fig, f"{FIGURES}/fig4_reward_curves.png")
+
+# %% [markdown]
+# ## Success rate over training
+# The same windows' success rate of the stochastic training policy (not in the paper's
+# figure; it is the number the 90 % target is about).
+
+# %%
+fig = plots.plot_training_curves(analysis.curve_groups(skills), metric="success", ylabel="success rate")
+plots.show(fig, f"{FIGURES}/fig4_success_curves.png")
+
+# %% [markdown]
+# ## Deterministic success of the trained skills
+# What the planner gets from a skill: its mean action, per manipulation and noise level,
+# from `python -m hiker_jax.skill_eval --policy ... --json` files found under `LOGS`.
+
+# %%
+evals = {}
+for path in sorted(p for root in LOGS for p in glob.glob(os.path.join(root, "**", "skill_eval*.json"), recursive=True)):
+    meta, results = analysis.load_skill_eval(path)
+    evals[f"{meta['config']} ({meta['episodes']} episodes, {meta['backend']})"] = results
+    print(path, "->", meta["policy"])
+if evals:
+    fig = plots.plot_skill_success(evals)
+    plots.show(fig, f"{FIGURES}/skill_success.png")
+else:
+    print("no skill_eval JSON under", LOGS)
+
+# %% [markdown]
+# ## The planner's curves
+# A planner's run logs its long-horizon episodes the same way; shown: the success rate
+# over all its episodes (the `mean` column).
+
+# %%
+if planners:
+    fig = plots.plot_training_curves(analysis.curve_groups(planners), metric="success", ylabel="success rate",
+                                     only=["mean"])
+    plots.show(fig, f"{FIGURES}/planner_success_curve.png")
+else:
+    print("no planner run under", LOGS)

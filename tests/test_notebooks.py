@@ -1,0 +1,151 @@
+"""Every notebook runs top to bottom on CPU at its small sizes (HIKER_NB_SMALL=1) and writes
+its figures (into a temporary HIKER_FIGURES, not docs/figures); the shipped .ipynb files are
+built from the current scripts; the figures they ship exist. Fig. 5's critic columns are
+exercised on a run directory holding a training state (tiny skill-1 networks), Fig. 4's
+seed bands on two copies of a shipped log."""
+import json
+import os
+import pathlib
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+nbformat = pytest.importorskip("nbformat")
+pytest.importorskip("nbclient")
+pytest.importorskip("ipykernel")
+pytest.importorskip("sklearn")
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+NOTEBOOKS = ROOT / "notebooks"
+sys.path.insert(0, str(NOTEBOOKS))
+import make_notebooks  # noqa: E402
+
+# notebook -> the figures it writes (docs/figures/<name> when built by make_notebooks.py)
+FIGURES = {
+    "01_lab_environment": ["lab_subtask_starts.png", "lab_case_starts.png", "lab_step_traces.png", "lab_state.png",
+                           "lab_noise.png", "lab_expert_episode.png"],
+    "02_dykan": ["dykan_basis.png", "dykan_dyt_bounds.png", "dykan_edges.png", "dykan_low_rank.png",
+                 "dykan_growth.png"],
+    "03_training_curves": ["fig4_reward_curves.png", "fig4_success_curves.png", "skill_success.png",
+                           "planner_success_curve.png"],
+    "04_hidden_states": ["fig5_tsne.png"],
+    "05_long_horizon": ["fig6_heatmap.png"],
+}
+RENDERS = {"01_lab_environment"}  # needs a headless GL backend (EGL or OSMesa)
+SHIPPED_SKILL2 = ROOT / "hiker_jax" / "checkpoints" / "hiker" / "skill2"
+
+
+def _gl_backend():
+    """The first MUJOCO_GL under which the lab renders in a fresh process, or None."""
+    probe = ("from envs.lab import LabEnv, render; import jax; env = LabEnv(subtasks=(1,), backend='mujoco'); "
+             "render(env, env.reset(jax.random.PRNGKey(0)), width=32, height=24)")
+    for backend in dict.fromkeys([os.environ.get("MUJOCO_GL"), "egl", "osmesa"]):
+        if backend is None:
+            continue
+        env = {**os.environ, "MUJOCO_GL": backend}
+        if subprocess.run([sys.executable, "-c", probe], cwd=ROOT, env=env, capture_output=True).returncode == 0:
+            return backend
+    return None
+
+
+@pytest.fixture(scope="module")
+def skill_run(tmp_path_factory):
+    """A skill-1 run directory as train.py starts it: config.json and the TrainState it
+    trains from (actor AND both critics, at their initialisation) saved by the training's
+    own Checkpointer under checkpoints/0/. One hidden DyKAN layer of 8 and 2 worlds keep
+    it cheap: no training iteration is compiled (that alone costs ~40 s on 2 loaded cores)."""
+    import jax
+
+    from hiker_jax import checkpoint, configs
+    from hiker_jax.rl import actor_critic, loop
+    from hiker_jax.rl.trainer import make_trainer
+
+    config = configs.with_overrides(configs.get("skill1"), dict(hidden=(8,), backend="mujoco", num_envs=2))
+    run = tmp_path_factory.mktemp("nb") / "skill1_run"
+    run.mkdir()
+    env = loop.make_lab_env(config)
+    agent = actor_critic.build(config, env.observation_size, env.action_size, 1)
+    state = jax.jit(make_trainer(config, env, agent, config.num_envs, use_demos=False).init)(jax.random.PRNGKey(0))
+    loop.save_config(config, str(run))
+    ckpt = checkpoint.Checkpointer(str(run))
+    ckpt.save(0, state)
+    ckpt.close()
+    return run
+
+
+def _execute(name, figures, extra_env, monkeypatch):
+    monkeypatch.setenv("HIKER_NB_SMALL", "1")
+    monkeypatch.setenv("HIKER_FIGURES", str(figures))
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    # the python3 kernel spec may name "python": make that this interpreter (an unactivated venv)
+    monkeypatch.setenv("PATH", os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", ""))
+    for key, value in extra_env.items():
+        monkeypatch.setenv(key, value)
+    nb = make_notebooks.to_notebook((NOTEBOOKS / f"{name}.py").read_text())
+    return make_notebooks.execute(nb, timeout=600)  # CellExecutionError (cell, traceback) on failure
+
+
+@pytest.mark.parametrize("name", sorted(FIGURES))
+def test_notebook_runs_and_writes_its_figures(name, tmp_path, monkeypatch, request):
+    extra = {}
+    if name in RENDERS:
+        backend = _gl_backend()
+        if backend is None:
+            pytest.skip("no headless GL backend (EGL or OSMesa) renders the lab here")
+        extra["MUJOCO_GL"] = backend
+    if name == "04_hidden_states":
+        extra["HIKER_NB_RUNS"] = os.pathsep.join([str(request.getfixturevalue("skill_run")), str(SHIPPED_SKILL2)])
+    nb = _execute(name, tmp_path, extra, monkeypatch)
+    written = sorted(p.name for p in tmp_path.glob("*.png"))
+    assert written == sorted(FIGURES[name])
+    for fig in written:
+        assert (tmp_path / fig).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.output_type == "error"]
+    assert not errors
+    if name == "04_hidden_states":  # the run directory gave both critics, the export only the actor
+        text = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []))
+        assert "critic r_e's first hidden layer" in text and "no critic r_e in" in text
+
+
+def test_every_notebook_is_tested_shipped_and_current():
+    """Each notebooks/*.py has its figures listed here, a shipped .ipynb built from the
+    current script (same cells, executed: outputs present), and its figures in docs/figures."""
+    scripts = sorted(p.stem for p in NOTEBOOKS.glob("[0-9]*.py"))
+    assert scripts == sorted(FIGURES)
+    assert sorted(p.stem for p in NOTEBOOKS.glob("*.ipynb")) == scripts
+    for name in scripts:
+        built = make_notebooks.to_notebook((NOTEBOOKS / f"{name}.py").read_text())
+        shipped = nbformat.read(NOTEBOOKS / f"{name}.ipynb", as_version=4)
+        assert [(c.cell_type, c.source) for c in shipped.cells] == [(c.cell_type, c.source) for c in built.cells], \
+            f"{name}.ipynb is out of date: python notebooks/make_notebooks.py notebooks/{name}.py"
+        assert all(c.get("execution_count") for c in shipped.cells if c.cell_type == "code"), name
+        for fig in FIGURES[name]:
+            assert (ROOT / "docs" / "figures" / fig).exists(), fig
+
+
+def test_runs_group_by_method_and_seed_with_a_band(tmp_path):
+    """Fig. 4's grouping reads model, method and seed from config.json; two seeds of one
+    method give a band that contains both curves."""
+    import numpy as np
+
+    from hiker_jax import analysis, plots
+
+    shipped = ROOT / "results" / "h100-2026-12-12" / "skill1"
+    for seed in (0, 1):
+        run = tmp_path / f"skill1_seed{seed}"
+        run.mkdir()
+        shutil.copy(shipped / "metrics.csv", run / "metrics.csv")
+        config = json.loads((shipped / "config.json").read_text())
+        (run / "config.json").write_text(json.dumps({**config, "seed": seed}))
+    runs = [analysis.load_run(d) for d in analysis.find_runs([str(tmp_path)])]
+    groups = analysis.group_runs(runs)
+    assert list(groups) == ["skill model 1"]
+    (method, seeds), = groups["skill model 1"].items()
+    assert method == "DyKAN λ=0.1" and [r.seed for r in seeds] == [0, 1]
+    curves = [plots.series(r.columns, "reward_window/mean") for r in seeds]
+    x, mid, lo, hi = plots.seed_band(curves)
+    assert len(x) and np.all(lo <= mid) and np.all(mid <= hi)
+    fig = plots.plot_training_curves(analysis.curve_groups(groups))
+    assert any(len(ax.collections) for ax in fig.axes)  # the band is drawn
