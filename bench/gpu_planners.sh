@@ -33,7 +33,7 @@ echo "=== trained $(date -u +%T)"
 for n in planner roman_planner; do grep -v -i warp $logs/train_$n.log | grep -v '^  ' | tail -5; done
 rm -rf runs/export/hiker_hierarchy runs/export/roman_hierarchy
 python3 -m hiker_jax.policy_io --planner-run runs/planner_seed0 --out runs/export/hiker_hierarchy 2>&1 | grep -v -i warp &
-python3 -m hiker_jax.policy_io --planner-run runs/roman_planner_seed0 --out runs/export/roman_hierarchy --weights-dtype float16 2>&1 | grep -v -i warp &
+python3 -m hiker_jax.policy_io --planner-run runs/roman_planner_seed0 --out runs/export/roman_hierarchy --weights-dtype int8 2>&1 | grep -v -i warp &
 wait
 rm -rf runs/planner_logs; cp -r $logs runs/planner_logs
 files="runs/export/hiker_hierarchy runs/export/roman_hierarchy runs/planner_logs"

@@ -2,7 +2,7 @@
 # One GPU call that trains ROMAN's seven MLP skills (configs roman_skill1..7: one 3 x 256
 # MLP per manipulation, HIKER's state and reward) side by side on one GPU, with the recipe
 # of HIKER's skills in bench/gpu_skills.sh (same demonstrations, BC start, BC strength and
-# length, initial std), then exports their actors and packs curves, logs and policies into
+# length, initial std), then exports their actors (int8 weights, see policy_io) and packs curves, logs and policies into
 # $OUT/roman.tar.gz. The runs stay in runs/roman_skillK_seed0 (the roman_planner config's
 # skill_runs) for a following call on the same (warm) machine.
 #   bash bench/gpu_roman.sh MINUTES WORLDS [extra --set overrides...]   (on the GPU machine)
@@ -37,7 +37,7 @@ wait
 echo "=== trained $(date -u +%T)"
 for k in 1 2 3 4 5 6 7; do grep -v -i warp "$logs/train_roman_skill$k.log" | grep -v '^  ' | tail -4; done
 for k in 1 2 3 4 5 6 7; do
-  python3 -m hiker_jax.policy_io --run runs/roman_skill${k}_seed0 --out runs/export/roman/skill$k --weights-dtype float16 2>&1 | grep -v -i warp &
+  python3 -m hiker_jax.policy_io --run runs/roman_skill${k}_seed0 --out runs/export/roman/skill$k --weights-dtype int8 2>&1 | grep -v -i warp &
 done
 wait
 files="runs/export/roman runs/roman_logs"

@@ -114,6 +114,7 @@ def _arrays_from_dir(path: str, hint: str) -> tuple[dict, int]:
     exported = os.path.join(path, POLICY_SUBDIR)
     if os.path.isdir(exported):
         raw = _restore(exported)
+        raw["actor"] = _decode_weights(raw["actor"])  # float16 / int8 exports compute in float32
         meta_path = os.path.join(path, "policy.json")
         step = json.load(open(meta_path)).get("step", -1) if os.path.exists(meta_path) else -1
         return raw, int(step)
@@ -197,7 +198,7 @@ def load_policy(
     return Policy(
         config=config,
         agent=agent,
-        actor_params=as_jax(_cast_floats(raw["actor"], np.float32)),  # float16 exports compute in float32
+        actor_params=as_jax(raw["actor"]),
         actor_state=as_jax(raw["actor_state"]),
         log_std=jnp.asarray(raw["log_std"]),
         obs_stats=normalize.RunningStats(
@@ -224,7 +225,8 @@ def init_policy(config: configs.TrainConfig, observation_size: int, action_size:
 
 
 # ------------------------------------------------------------------------------ exporting
-WEIGHT_DTYPES = ("float32", "float16")
+WEIGHT_DTYPES = ("float32", "float16", "int8")
+_INT8_KEYS = {"int8", "scale"}  # an int8 leaf is stored as {"int8": q, "scale": s}
 
 
 def _cast_floats(tree, dtype):
@@ -232,14 +234,45 @@ def _cast_floats(tree, dtype):
         lambda x: np.asarray(x, dtype) if np.issubdtype(np.asarray(x).dtype, np.floating) else np.asarray(x), tree)
 
 
+def _encode_weights(tree, weights_dtype: str):
+    """float32: as is; float16: every float leaf halved; int8: every float matrix (ndim >= 2)
+    quantised symmetrically per output column (the last axis), q = round(w / s) with
+    s = max |w| / 127 over the other axes, vectors as float16."""
+    if weights_dtype != "int8":
+        return _cast_floats(tree, weights_dtype)
+
+    def encode(x):
+        x = np.asarray(x)
+        if not np.issubdtype(x.dtype, np.floating):
+            return x
+        if x.ndim < 2:
+            return x.astype(np.float16)
+        scale = np.max(np.abs(x), axis=tuple(range(x.ndim - 1)), keepdims=True) / 127.0
+        scale = np.where(scale > 0, scale, 1.0).astype(np.float32)
+        return {"int8": np.clip(np.round(x / scale), -127, 127).astype(np.int8), "scale": scale}
+
+    return jax.tree.map(encode, tree)
+
+
+def _decode_weights(tree):
+    """Inverse of _encode_weights, to float32 (any of the three forms)."""
+    if isinstance(tree, dict):
+        if set(tree) == _INT8_KEYS:
+            return np.asarray(tree["int8"], np.float32) * np.asarray(tree["scale"], np.float32)
+        return {k: _decode_weights(v) for k, v in tree.items()}
+    x = np.asarray(tree)
+    return x.astype(np.float32) if np.issubdtype(x.dtype, np.floating) else x
+
+
 def export_policy(policy: Policy, out_dir: str, config: Optional[configs.TrainConfig] = None,
                   weights_dtype: str = "float32") -> str:
     """Write the small inference copy of `policy` to out_dir (config.json, policy/, policy.json).
     config: what to write as config.json (default: the policy's own). weights_dtype
-    "float16" stores the actor's parameters at half size (what is shipped for the 3 x 256
-    MLPs, to keep the package small); they load as float32, so the shipped policy is the
-    rounded one (its evaluation numbers are of that policy). The grid state, log-std and
-    normaliser stay float32."""
+    "float16" stores the actor's parameters at half size, "int8" its weight matrices at a
+    quarter (per-column scales; what is shipped for ROMAN's 3 x 256 MLPs, to keep the
+    package small); they load as float32, so the shipped policy is the rounded one (its
+    evaluation numbers are of that policy). The grid state, log-std and normaliser stay
+    float32."""
     if weights_dtype not in WEIGHT_DTYPES:
         raise ValueError(f"weights_dtype {weights_dtype!r}; valid: {', '.join(WEIGHT_DTYPES)}")
     os.makedirs(out_dir, exist_ok=True)
@@ -247,7 +280,7 @@ def export_policy(policy: Policy, out_dir: str, config: Optional[configs.TrainCo
     if os.path.exists(target):
         raise FileExistsError(f"{target} exists; remove it or export elsewhere")
     tree = {
-        "actor": _cast_floats(jax.device_get(policy.actor_params), weights_dtype),
+        "actor": _encode_weights(jax.device_get(policy.actor_params), weights_dtype),
         "actor_state": jax.device_get(policy.actor_state),
         "log_std": np.asarray(policy.log_std),
         "obs_stats": {"count": np.asarray(policy.obs_stats.count), "mean": np.asarray(policy.obs_stats.mean),
@@ -333,7 +366,7 @@ def main(argv=None) -> int:
     src.add_argument("--run", help="one skill's run directory (exports its actor only)")
     p.add_argument("--out", required=True, help="e.g. hiker_jax/checkpoints/hiker")
     p.add_argument("--weights-dtype", choices=WEIGHT_DTYPES, default="float32",
-                   help="float16 halves the files (loaded back as float32)")
+                   help="float16 halves the files, int8 quarters the weight matrices (loaded back as float32)")
     args = p.parse_args(argv)
     try:
         if args.planner_run:

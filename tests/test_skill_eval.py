@@ -34,7 +34,7 @@ def test_cli_errors(policy, tmp_path, capsys):
             skill_eval.main(["--policy", str(tmp_path / "p"), *bad])
 
 
-def test_float16_export_is_half_size_and_acts_like_the_float32_policy(tmp_path):
+def test_smaller_exports_shrink_and_act_like_the_float32_policy(tmp_path):
     import os
 
     import numpy as np
@@ -42,13 +42,14 @@ def test_float16_export_is_half_size_and_acts_like_the_float32_policy(tmp_path):
     config = configs.get("roman_skill7")  # a 3 x 256 MLP, the size this is for
     policy = policy_io.init_policy(config, 52, 4, jax.random.PRNGKey(1), obs_stats=normalize.init(52))
     sizes = {}
-    for dtype in ("float32", "float16"):
+    for dtype in ("float32", "float16", "int8"):
         policy_io.export_policy(policy, str(tmp_path / dtype), weights_dtype=dtype)
         sizes[dtype] = sum(os.path.getsize(os.path.join(d, f)) for d, _, fs in os.walk(tmp_path / dtype) for f in fs)
-    assert sizes["float16"] < 0.6 * sizes["float32"]
-    half = policy_io.load_policy(str(tmp_path / "float16"))
-    assert all(x.dtype == np.float32 for x in jax.tree.leaves(half.actor_params))
+    assert sizes["float16"] < 0.6 * sizes["float32"] and sizes["int8"] < 0.35 * sizes["float32"]
     obs = jax.random.normal(jax.random.PRNGKey(2), (64, 52))
-    np.testing.assert_allclose(np.asarray(half.mean(obs)), np.asarray(policy.mean(obs)), atol=2e-2)
+    for dtype in ("float16", "int8"):
+        small = policy_io.load_policy(str(tmp_path / dtype))
+        assert all(x.dtype == np.float32 for x in jax.tree.leaves(small.actor_params))
+        np.testing.assert_allclose(np.asarray(small.mean(obs)), np.asarray(policy.mean(obs)), atol=2e-2)
     with pytest.raises(ValueError, match="weights_dtype"):
-        policy_io.export_policy(policy, str(tmp_path / "bad"), weights_dtype="int8")
+        policy_io.export_policy(policy, str(tmp_path / "bad"), weights_dtype="int4")
