@@ -58,17 +58,20 @@ def save_figure(fig, path: str, dpi: int = FIG_DPI, colors: Optional[int] = 256)
 
 
 def show(fig, path: str, dpi: int = FIG_DPI) -> str:
-    """save_figure, close the figure and, inside IPython, display the written file: a
-    notebook embeds the same PNG it ships (once, not a second rendering)."""
+    """save_figure, close the figure and, inside IPython, display the written file by
+    reference (a Markdown image, relative to the notebook's folder): a notebook shows the
+    same PNG it ships, and the shipped .ipynb does not carry a second copy of it (the
+    project's tree is kept under 5 MB)."""
     save_figure(fig, path, dpi=dpi)
     _pyplot().close(fig)
     try:
         from IPython import get_ipython
-        from IPython.display import Image, display
+        from IPython.display import Markdown, display
     except ImportError:
         return path
     if get_ipython() is not None:
-        display(Image(filename=path))
+        rel = os.path.relpath(os.path.abspath(path), os.getcwd()).replace(os.sep, "/")
+        display(Markdown(f"![{os.path.basename(path)}]({rel})"))
     return path
 
 
