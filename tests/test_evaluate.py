@@ -167,3 +167,21 @@ def test_one_program_per_method_over_noises_and_cases(planner_run, monkeypatch):
         ("expert", 0.5, 1), ("expert", 1.0, 1)]
     assert len({c.group_wall_s for c in cells[:4]}) == 1
     assert all(c.successes == 1 for c in cells[4:])  # the scripted expert presses case 1's button
+
+
+@pytest.mark.parametrize("method, skills, network", [("hiker", 2, "dykan"), ("roman", 7, "mlp")])
+def test_shipped_hierarchies_load_and_act(method, skills, network):
+    """`python evaluate.py --method hiker|roman` right after install: the shipped
+    checkpoints load with their skills checked; mixing weights sum to one, skills act."""
+    from hiker_jax.evaluation import DEFAULT_CHECKPOINTS, load_method
+    from hiker_jax.hierarchy import weights
+
+    h = load_method(method, DEFAULT_CHECKPOINTS[method])
+    assert h.mixing == method and len(h.skills) == skills
+    assert all(s.config.actor_network == network for s in h.skills)
+    obs = jax.random.normal(jax.random.PRNGKey(0), (8, h.planner.observation_size))
+    w = np.asarray(weights(method, h.planner.mean(obs)))
+    np.testing.assert_allclose(w.sum(-1), 1.0, atol=1e-5)
+    for skill in h.skills:
+        a = np.asarray(skill.mean(obs))
+        assert a.shape == (8, 4) and np.all(np.isfinite(a))
