@@ -12,7 +12,9 @@ import os
 
 SMALL = os.environ.get("HIKER_NB_SMALL") == "1"  # nothing here is slow
 FIGURES = os.environ.get("HIKER_FIGURES", "docs/figures")
-EVAL = os.environ.get("HIKER_NB_EVAL", "results/cpu-2026-12-12/fig6_cpu_20.json").split(os.pathsep)
+EVAL = os.environ.get(
+    "HIKER_NB_EVAL", os.pathsep.join(["results/cpu-2026-12-12/fig6_cpu_20.json", "results/cpu-2026-12-12/fig6_roman_cpu_20.json"])
+).split(os.pathsep)
 
 # %%
 import numpy as np
