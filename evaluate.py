@@ -122,6 +122,7 @@ def main(argv=None) -> int:
                                 worlds=args.worlds, chunk=args.chunk, progress=not args.no_progress, hierarchies=hierarchies)
     wall = time.perf_counter() - t0
     print(evaluation.format_table(cells))
+    print(evaluation.format_progress(cells))
     device = jax.devices()[0]
     print(f"wall time {wall:.1f} s on {device.device_kind} ({device.platform}), backend {backend}")
     if args.json:

@@ -92,6 +92,15 @@ class CellResult:
     mean_success_steps: Optional[float]  # decisions to success, over successful episodes
     group_wall_s: float  # wall time of the group it ran in (see module docstring), compile included
     seed: int
+    # Where the failed episodes stopped: manipulation (1..7, as str) -> failed episodes whose
+    # scene's progress pointer was at it when they ended (None in JSON from before this field).
+    stopped_at: Optional[dict] = None
+    manipulations_done: Optional[float] = None  # mean over all episodes, of the case's `case`
+
+    @property
+    def needs(self) -> tuple:
+        """The manipulations of the case: the last `case` of 1..7."""
+        return tuple(range(8 - self.case, 8))
 
     @property
     def success_rate(self) -> float:
@@ -113,6 +122,7 @@ class _Pool:
     finished: jax.Array  # () int32 episodes ended
     success: jax.Array  # (E,) bool
     length: jax.Array  # (E,) int32 decisions until the episode ended
+    pointer: jax.Array  # (E,) int32 state.info["subtask"] when it ended: first manipulation not done
     key: jax.Array
 
 
@@ -158,7 +168,7 @@ def make_pool_runner(env, actor: Actor, resets, keys: jax.Array, case_index: jax
         ids = jnp.arange(worlds, dtype=jnp.int32)
         state = reset(keys[ids], case_index[ids])
         return _Pool(state, actor.init(state), ids, jnp.zeros(worlds, jnp.int32), jnp.int32(worlds),
-                     jnp.int32(0), jnp.zeros(num, bool), jnp.zeros(num, jnp.int32), rng)
+                     jnp.int32(0), jnp.zeros(num, bool), jnp.zeros(num, jnp.int32), jnp.zeros(num, jnp.int32), rng)
 
     def advance(pool: _Pool, n):
         def cond(c):
@@ -175,6 +185,7 @@ def make_pool_runner(env, actor: Actor, resets, keys: jax.Array, case_index: jax
             slot = jnp.where(ended, p.episode, num)  # num: out of range, dropped
             success = p.success.at[slot].set(nxt.metrics["success"] > 0, mode="drop")
             length = p.length.at[slot].set(p.age + 1, mode="drop")
+            pointer = p.pointer.at[slot].set(jnp.asarray(nxt.info["subtask"], jnp.int32), mode="drop")
             # the worlds that ended take the next episodes, in world order
             new_id = p.next_episode + jnp.cumsum(ended.astype(jnp.int32)) - 1
             refill = ended & (new_id < num)
@@ -190,7 +201,7 @@ def make_pool_runner(env, actor: Actor, resets, keys: jax.Array, case_index: jax
             state, memory = jax.lax.cond(jnp.any(refill), fresh, lambda a: a, (state, memory))
             age = jnp.where(refill, 0, p.age + active.astype(jnp.int32))
             p = _Pool(state, memory, episode, age, p.next_episode + jnp.sum(refill, dtype=jnp.int32),
-                      p.finished + jnp.sum(ended, dtype=jnp.int32), success, length, key)
+                      p.finished + jnp.sum(ended, dtype=jnp.int32), success, length, pointer, key)
             return i + 1, p
 
         return jax.lax.while_loop(cond, body, (jnp.int32(0), pool))[1]
@@ -201,7 +212,8 @@ def make_pool_runner(env, actor: Actor, resets, keys: jax.Array, case_index: jax
 def run_pool(runner, rng: jax.Array, num_episodes: int, chunk: int = DEFAULT_CHUNK,
              on_progress: Optional[Callable[[int], None]] = None):
     """Play every episode of runner = make_pool_runner(...). Returns (success (E,) bool,
-    length (E,) int) as numpy. on_progress(episodes ended) after every chunk."""
+    length (E,) int, pointer (E,) int: state.info["subtask"] at the end) as numpy.
+    on_progress(episodes ended) after every chunk."""
     start, advance = runner
     pool = start(rng)
     while True:
@@ -210,7 +222,7 @@ def run_pool(runner, rng: jax.Array, num_episodes: int, chunk: int = DEFAULT_CHU
         if on_progress is not None:
             on_progress(finished)
         if finished >= num_episodes:
-            return np.asarray(pool.success), np.asarray(pool.length)
+            return np.asarray(pool.success), np.asarray(pool.length), np.asarray(pool.pointer)
 
 
 # ------------------------------------------------------------------------------ methods
@@ -282,7 +294,7 @@ def evaluate(methods: Sequence[str], noises: Sequence[float], cases: Sequence[in
             runner = make_pool_runner(step_env, actor, reset, keys, cell, worlds)
             done_before = bar.n
             t0 = time.perf_counter()
-            success, length = run_pool(runner, jax.random.PRNGKey(seed), total * len(group), chunk,
+            success, length, pointer = run_pool(runner, jax.random.PRNGKey(seed), total * len(group), chunk,
                                        (lambda f, b=done_before: bar.update(b + f - bar.n)) if progress else None)
             wall = time.perf_counter() - t0
             for g, noise in enumerate(group):
@@ -290,11 +302,24 @@ def evaluate(methods: Sequence[str], noises: Sequence[float], cases: Sequence[in
                     a = (g * len(cases) + i) * episodes
                     ok, steps = success[a:a + episodes], length[a:a + episodes]
                     mean_steps = float(steps[ok].mean()) if ok.any() else None
+                    stopped, done = progress_of(case, ok, pointer[a:a + episodes])
                     cells[noise, case] = CellResult(method, noise, case, int(episodes), int(ok.sum()),
-                                                    mean_steps, wall, seed)
+                                                    mean_steps, wall, seed, stopped, done)
         results.extend(cells[n, c] for n in noises for c in cases)
     bar.close()
     return results
+
+
+def progress_of(case: int, success: np.ndarray, pointer: np.ndarray) -> tuple[dict, float]:
+    """(stopped_at, manipulations_done) of a cell's episodes: success (E,) bool, pointer (E,)
+    int (the first manipulation not done when the episode ended; the lab latches progress,
+    so manipulations before it are done). stopped_at: {"m": failed episodes stopped at
+    manipulation m} over the case's manipulations; manipulations_done: mean per episode,
+    a success counting all `case` of them."""
+    first = 8 - case
+    done = np.where(success, case, np.clip(pointer - first, 0, case))
+    stopped = {str(m): int(np.sum(~success & (pointer == m))) for m in range(first, 8)}
+    return stopped, float(done.mean())
 
 
 def load_method(method: str, path: Optional[str] = None):
@@ -331,6 +356,25 @@ def format_table(cells: Sequence[CellResult]) -> str:
                 v = table[i, m_cases.index(c)] if c in m_cases else np.nan
                 row.append(f"{v:7.1f}" if np.isfinite(v) else f"{'-':>7s}")
             lines.append(f"{METHOD_LABELS[m]:8s} {str(n) + ' cm':>8s} " + " ".join(row))
+    return "\n".join(lines)
+
+
+def format_progress(cells: Sequence[CellResult]) -> str:
+    """Where the episodes end: per method x noise and case, the mean number of the case's
+    manipulations done per episode, "done/needed" (a success counts all of them)."""
+    cells = [c for c in cells if c.manipulations_done is not None]
+    if not cells:
+        return ""
+    methods = list(dict.fromkeys(c.method for c in cells))
+    cases = sorted({c.case for c in cells})
+    head = f"{'method':8s} {'noise':>8s} " + " ".join(f"{'Case ' + str(c):>7s}" for c in cases)
+    lines = ["Manipulations done per episode (mean / needed)", head, "-" * len(head)]
+    by_cell = {(c.method, c.noise_cm, c.case): c for c in cells}
+    for m in methods:
+        for n in sorted({c.noise_cm for c in cells if c.method == m}):
+            row = [f"{by_cell[m, n, c].manipulations_done:4.1f}/{c}" if (m, n, c) in by_cell else f"{'-':>6s}"
+                   for c in cases]
+            lines.append(f"{METHOD_LABELS[m]:8s} {str(n) + ' cm':>8s} " + " ".join(f"{r:>7s}" for r in row))
     return "\n".join(lines)
 
 

@@ -101,6 +101,9 @@ def test_evaluate_writes_table_json_and_heatmap(planner_run, tmp_path, capsys):
     for c in cells.values():
         assert c["episodes"] == 2 and c["case"] == 1 and c["noise_cm"] == 0.5 and 0 <= c["successes"] <= 2
         assert c["success_rate"] == 50.0 * c["successes"]
+        # case 1 needs manipulation 7 only: failures stopped at it, successes did it
+        assert c["stopped_at"] == {"7": 2 - c["successes"]} and c["manipulations_done"] == c["successes"] / 2
+    assert "Manipulations done per episode" in printed
     # the scripted expert presses the button of case 1 (an untrained planner does not)
     assert cells["expert"]["successes"] >= 1
     with open(png, "rb") as f:
@@ -143,7 +146,24 @@ def test_pool_results_do_not_depend_on_the_pool_size():
                                jax.random.PRNGKey(0), 3) for w in (3, 1)]
     np.testing.assert_array_equal(out[0][0], out[1][0])
     np.testing.assert_array_equal(out[0][1], out[1][1])
+    np.testing.assert_array_equal(out[0][2], out[1][2])
     assert out[0][0].all() and (out[0][1] > 1).all() and len(set(out[0][1].tolist())) > 1
+
+
+def test_progress_of_counts_where_failed_episodes_stopped():
+    """Case 3 needs manipulations 5, 6, 7: a failure with the pointer at 6 did one of them,
+    a success all three; stopped_at counts failures by the manipulation they stopped at."""
+    from hiker_jax import evaluation
+
+    success = np.array([True, False, False, False])
+    pointer = np.array([8, 6, 6, 5])
+    stopped, done = evaluation.progress_of(3, success, pointer)
+    assert stopped == {"5": 1, "6": 2, "7": 0}
+    assert done == (3 + 1 + 1 + 0) / 4
+    cell = evaluation.CellResult("hiker", 0.5, 3, 4, 1, 100.0, 1.0, 0, stopped, done)
+    assert cell.needs == (5, 6, 7)
+    text = evaluation.format_progress([cell])
+    assert "1.2/3" in text and "Case 3" in text
 
 
 def test_one_program_per_method_over_noises_and_cases(planner_run, monkeypatch):
