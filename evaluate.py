@@ -80,6 +80,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--worlds", type=_episodes, default=None,
                    help="worlds stepped at once (default 8192 on an accelerator, 64 on CPU; at most the episodes of a noise level)")
     p.add_argument("--chunk", type=_episodes, default=100, help="decisions per jitted call (progress granularity)")
+    p.add_argument("--robot", choices=("hand", "panda"), default="hand",
+                   help="hand: the floating hand (default); panda: the same hand on a Franka Panda arm")
     p.add_argument("--no-progress", action="store_true")
     return p
 
@@ -119,17 +121,18 @@ def main(argv=None) -> int:
             print(f"{PROG}: no accelerator, using the C MuJoCo backend (slow; lower --episodes)", flush=True)
     t0 = time.perf_counter()
     cells = evaluation.evaluate(methods, noises, cases, args.episodes, backend, seed=args.seed,
-                                worlds=args.worlds, chunk=args.chunk, progress=not args.no_progress, hierarchies=hierarchies)
+                                worlds=args.worlds, chunk=args.chunk, progress=not args.no_progress, hierarchies=hierarchies,
+                                robot=args.robot)
     wall = time.perf_counter() - t0
     print(evaluation.format_table(cells))
     print(evaluation.format_progress(cells))
     device = jax.devices()[0]
-    print(f"wall time {wall:.1f} s on {device.device_kind} ({device.platform}), backend {backend}")
+    print(f"wall time {wall:.1f} s on {device.device_kind} ({device.platform}), backend {backend}, robot {args.robot}")
     if args.json:
         meta = dict(
             command=" ".join(["python", PROG] + list(sys.argv[1:] if argv is None else argv)),
             methods=methods, noises=noises, cases=cases, episodes=args.episodes, seed=args.seed,
-            backend=backend, device=f"{device.device_kind} ({device.platform})", wall_s=wall,
+            backend=backend, robot=args.robot, device=f"{device.device_kind} ({device.platform})", wall_s=wall,
             checkpoints={m: os.path.abspath(h.source) for m, h in hierarchies.items()},
             seeds="episode i of cell (case, noise) resets from split(fold_in(fold_in(PRNGKey(seed), case), "
             "round(1000 * noise)), episodes)[i], shared by all methods",

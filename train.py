@@ -4,6 +4,9 @@
     python train.py --config skill2_mlp --seed 3         # a Fig. 4 baseline on {2, 4, 6}
     python train.py --config skill1 --set num_envs=2048 total_env_steps=50_000_000
     python train.py --resume runs/skill1_seed0           # continue an interrupted run
+    python train.py --config skill1 --set robot=panda    # on the Franka arm (envs/lab/panda.py)
+    python train.py --config skill1 --set robot=panda init_from=runs/skill1_seed0 --out runs/skill1_panda
+                                                         # fine-tune a hand run on the arm
     python train.py --list                               # every config name
 
 A run directory holds config.json (the full resolved config), checkpoints/, metrics.csv,

@@ -21,6 +21,7 @@ DEFAULT_DEMOS = {"skill1": "envs/lab/data/chain1.npz", "skill2": "envs/lab/data/
 HIKER_HIDDEN = (16, 16, 16)  # paper V-A: three 16-wide DyKAN hidden layers
 ROMAN_HIDDEN = (256, 256, 256)  # paper V-A / ROMAN: three 256-wide hidden layers
 BACKENDS = ("auto", "mjx", "mujoco")
+ROBOTS = ("hand", "panda")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -30,6 +31,8 @@ class TrainConfig:
     subtasks: tuple[int, ...] = (1, 3, 5, 7)
     noise_cm: float = 0.5
     backend: str = "auto"  # auto: "mjx" on an accelerator, "mujoco" (C MuJoCo) on CPU
+    robot: str = "hand"  # "hand" (floating) or "panda" (the same hand on a Franka arm, envs/lab/panda.py)
+    init_from: str = ""  # a run dir whose latest checkpoint's learned parts start this run (fine-tuning)
     demos: str = DEFAULT_DEMOS["skill1"]
     # --- hierarchy (planner configs only; see hiker_jax/hierarchy.py) -------------------
     mixing: str = ""  # "hiker" (2 softmax weights) or "roman" (7 weights); "" = a skill
@@ -285,6 +288,8 @@ def validate(config: TrainConfig) -> None:
             raise ConfigError(f"skill_network={config.skill_network!r} is unknown; valid: {', '.join(registry.NAMES)} or empty")
     if config.backend not in BACKENDS:
         raise ConfigError(f"backend={config.backend!r}; valid: {', '.join(BACKENDS)}")
+    if config.robot not in ROBOTS:
+        raise ConfigError(f"robot={config.robot!r}; valid: {', '.join(ROBOTS)}")
     positive = ("cpu_num_envs", "unroll_length", "num_minibatches", "num_epochs",
                 "total_env_steps", "log_every_iterations", "checkpoint_every_iterations",
                 "keep_checkpoints")

@@ -251,10 +251,12 @@ def method_actor(method: str, env, hierarchy=None) -> tuple[object, Actor]:
 
 def evaluate(methods: Sequence[str], noises: Sequence[float], cases: Sequence[int], episodes: int,
              backend: str, checkpoints: Optional[dict] = None, seed: int = 0, worlds: Optional[int] = None,
-             chunk: int = DEFAULT_CHUNK, progress: bool = True, hierarchies: Optional[dict] = None):
+             chunk: int = DEFAULT_CHUNK, progress: bool = True, hierarchies: Optional[dict] = None,
+             robot: str = "hand"):
     """Every (method, noise, case) cell; returns [CellResult]. checkpoints: method -> dir
     (default DEFAULT_CHECKPOINTS); hierarchies: method -> loaded policy_io.Hierarchy
-    (skips loading). worlds: pool size (default DEFAULT_WORLDS of the device kind)."""
+    (skips loading). worlds: pool size (default DEFAULT_WORLDS of the device kind).
+    robot: LabEnv's robot, "hand" or "panda" (the same hand on a Franka arm)."""
     from tqdm.auto import tqdm
 
     from envs.lab import LabEnv
@@ -278,7 +280,7 @@ def evaluate(methods: Sequence[str], noises: Sequence[float], cases: Sequence[in
         cells = {}
         for group in groups:
             bar.set_postfix_str(f"{METHOD_LABELS[method]} noise {', '.join(map(str, group))} cm")
-            lab = LabEnv(case=cases[0], noise_cm=group[0], backend=backend)
+            lab = LabEnv(case=cases[0], noise_cm=group[0], backend=backend, robot=robot)
             step_env, actor = method_actor(method, lab, hierarchies.get(method))
             # cell j = (group[j // C], cases[j % C]); episode order: noise, case, episode
             parts = [episode_keys(seed, cases, n, episodes) for n in group]

@@ -164,15 +164,16 @@ def check_cases(cases: Sequence[int]) -> tuple[int, ...]:
     return cases
 
 
-def make_long_horizon_env(cases: Sequence[int], noise_cm: float, backend: str) -> Env:
+def make_long_horizon_env(cases: Sequence[int], noise_cm: float, backend: str, robot: str = "hand") -> Env:
     """A LabEnv of long-horizon episodes whose case is drawn uniformly from `cases` at
-    every reset (LabEnv(cases=...); one case: LabEnv(case=c), the same episodes)."""
+    every reset (LabEnv(cases=...); one case: LabEnv(case=c), the same episodes).
+    robot: "hand" or "panda" (LabEnv's)."""
     from envs.lab import LabEnv
 
     cases = check_cases(cases)
     if len(cases) == 1:
-        return LabEnv(case=cases[0], noise_cm=noise_cm, backend=backend)
-    return LabEnv(cases=cases, noise_cm=noise_cm, backend=backend)
+        return LabEnv(case=cases[0], noise_cm=noise_cm, backend=backend, robot=robot)
+    return LabEnv(cases=cases, noise_cm=noise_cm, backend=backend, robot=robot)
 
 
 # ------------------------------------------------------------------------------ planner set-up
@@ -202,7 +203,7 @@ def skill_train_command(mixing: str, k: int, path: str) -> str:
 def make_planner_env(config: configs.TrainConfig) -> MixedSkillEnv:
     """The planner's training environment: long-horizon episodes over config.cases, with the
     frozen skills of config.skill_runs mixed by config.mixing."""
-    lab = make_long_horizon_env(config.cases, config.noise_cm, config.backend)
+    lab = make_long_horizon_env(config.cases, config.noise_cm, config.backend, config.robot)
     return MixedSkillEnv(lab, load_skills(config, lab.observation_size), config.mixing)
 
 

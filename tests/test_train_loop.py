@@ -121,3 +121,27 @@ def test_behaviour_cloning_start_fits_the_demonstrations(tmp_path):
     losses = np.loadtxt(tmp_path / "run" / "bc_pretrain_loss.csv", skiprows=1)
     assert losses.shape == (200,) and np.all(np.isfinite(losses))
     assert losses[-20:].mean() < 0.5 * losses[:20].mean()
+
+
+def test_init_from_copies_the_learned_parts_only(tmp_path):
+    """init_from (fine-tuning, e.g. a hand run on the arm): a new run starts from the
+    source run's networks, optimiser and normaliser, with its own worlds and counters
+    (here a different num_envs, so the env state could not have been restored)."""
+    from toy_env import toy_setup
+    from hiker_jax.rl.loop import LEARNED, init_learned_from, train
+
+    env, demos = toy_setup()
+    config = small_config("skill1", hidden=(8,))
+    agent = actor_critic.build(config, env.observation_size, env.action_size, total_iterations=4)
+    src = train(config, str(tmp_path / "src"), env=env, demos=demos, agent=agent, stop_after_iterations=1,
+                progress=False, say=lambda m: None).state
+    other = dataclasses.replace(config, num_envs=2 * config.num_envs, seed=config.seed + 1)
+    fresh = jax.jit(make_trainer(other, env, agent, other.num_envs, use_demos=True).init)(jax.random.PRNGKey(1))
+    state = init_learned_from(str(tmp_path / "src"), fresh, make_env=lambda c: env)
+    for name in LEARNED:
+        for a, b in zip(jax.tree.leaves(getattr(state, name)), jax.tree.leaves(getattr(src, name))):
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert any(not np.array_equal(np.asarray(a), np.asarray(b))  # the fresh init differed
+               for a, b in zip(jax.tree.leaves(fresh.params), jax.tree.leaves(src.params)))
+    assert int(state.env_steps) == 0 and int(state.iteration) == 0
+    assert jax.tree.leaves(state.env_state)[0].shape[0] == other.num_envs

@@ -3,6 +3,7 @@
     env = LabEnv(subtasks=(1, 3, 5, 7), noise_cm=0.5, backend="mjx")   # skill episodes
     env = LabEnv(case=7, noise_cm=2.0, backend="mujoco")                # long horizon
     env = LabEnv(cases=(1, 2, 3, 4, 5, 6, 7), noise_cm=2.0)              # case drawn per episode
+    env = LabEnv(subtasks=(1, 3, 5, 7), robot="panda")                  # the hand on a Panda arm
     state = jax.jit(env.reset)(jax.random.PRNGKey(0))
     state = jax.jit(env.step)(state, jnp.zeros(4))
     state = jax.jit(env.reset_to)(key, case=jnp.int32(3), noise_cm=jnp.float32(1.5))
@@ -23,6 +24,10 @@ data than when it is a constant (measured: last-bit differences, at most 3e-8 m,
 qpos entries). Resting contacts can amplify that over steps, so such episodes are equal
 in distribution, not bit for bit (the former lax.switch over per-case envs under vmap did
 not reproduce the unbatched start scenes bit for bit either).
+
+robot="hand" (default) is the floating hand; robot="panda" carries the same hand on a
+7-DoF Franka Panda arm whose controller makes the hand follow the same 4-d action, with
+the same S (envs/lab/panda.py): every skill, planner and checkpoint runs on either.
 
 One env step = one decision at 10 Hz (config.LabTiming). Episode state that must reset
 with the scene (subtask, start position, latches, step counter) lives in
@@ -59,6 +64,7 @@ from envs.lab.physics import BACKENDS, PhysicsState, make_physics
 from envs.lab.scene import load_scene
 from envs.lab.starts import build_qpos
 
+ROBOTS = ("hand", "panda")
 DEFAULT_SUBTASKS = (1, 3, 5, 7)  # skill model 1's chain (HIKER's dual chain)
 SUCCESS_BONUS = 1000.0
 # ROMAN's per-step shaping weights (facts file, "Rewards")
@@ -92,7 +98,7 @@ class LabEnv(Env):
   obs_layout (name -> slice of S), targets (names of the 11 targets of S), timing,
   control, thresholds, max_steps (episode cap in env steps), control_dt, scene,
   subtasks (skill episodes) or cases (long horizon; case = cases[0] when it is one case,
-  else None), noise_cm (the default level), long_horizon.
+  else None), noise_cm (the default level), long_horizon, robot ("hand" or "panda").
   """
 
   def __init__(
@@ -106,7 +112,10 @@ class LabEnv(Env):
       control: LabControl = LabControl(),
       thresholds: LabThresholds = LabThresholds(),
       nthread: Optional[int] = None,
+      robot: str = "hand",
   ):
+    if robot not in ROBOTS:
+      raise ValueError(f"unknown robot {robot!r}; valid robots: {', '.join(ROBOTS)}")
     if backend not in BACKENDS:
       raise ValueError(f"unknown backend {backend!r}; valid backends: {', '.join(BACKENDS)}")
     if not isinstance(noise_cm, (int, float)) or not np.isfinite(noise_cm) or noise_cm < 0:
@@ -142,7 +151,8 @@ class LabEnv(Env):
     self.case = cases[0] if cases is not None and len(cases) == 1 else None
     self.noise_cm = float(noise_cm)
     self.timing, self.control, self.thresholds = timing, control, thresholds
-    self.scene = load_scene(timing, control)
+    self.robot = robot
+    self.scene = load_scene(timing, control, robot)
     self.physics = make_physics(self.scene, backend, nthread=nthread)
     self._backend = backend
     self.long_horizon = cases is not None

@@ -185,7 +185,12 @@ def _reshape_out(tree, lead):
 
 
 def make_physics(scene: Scene, backend: str, nthread: int | None = None):
-  """backend: "mjx" or "mujoco"."""
+  """backend: "mjx" or "mujoco". A Panda scene gets these backends with its arm
+  controller before every physics step (envs/lab/panda.py)."""
+  if scene.robot == "panda":
+    from envs.lab import panda
+
+    return panda.make_physics(scene, backend, nthread=nthread)
   if backend == "mjx":
     return MjxPhysics(scene)
   if backend == "mujoco":

@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import os
+from typing import Any, Optional
 
 import mujoco
 import numpy as np
@@ -74,6 +75,12 @@ class Scene:
   hand_mass: float
   timing: LabTiming
   control: LabControl
+  # robot="panda" (envs/lab/panda.py): q_hand and v_hand are None, the arm's 7 joints are
+  # at q_arm / v_arm and `arm` (panda.Arm) holds its kinematics and controller
+  robot: str = "hand"
+  q_arm: Optional[int] = None
+  v_arm: Optional[int] = None
+  arm: Any = None
 
   @property
   def push_distance(self) -> float:
@@ -90,25 +97,39 @@ def _site(m, name):
 
 
 @functools.lru_cache(maxsize=8)
-def load_scene(timing: LabTiming = LabTiming(), control: LabControl = LabControl()) -> Scene:
-  """Compiles assets/lab.xml with the given timing/control and collects its constants."""
-  m = mujoco.MjModel.from_xml_path(ASSET)
-  m.opt.timestep = timing.physics_dt
+def load_scene(timing: LabTiming = LabTiming(), control: LabControl = LabControl(),
+               robot: str = "hand") -> Scene:
+  """Compiles assets/lab.xml with the given timing/control and collects its constants.
+  robot: "hand" (the floating hand) or "panda" (the hand on a Panda arm, envs/lab/panda.py)."""
+  panda = None
+  if robot == "panda":
+    from envs.lab import panda
+    m = panda.compile_model(ASSET, timing)
+  elif robot == "hand":
+    m = mujoco.MjModel.from_xml_path(ASSET)
+    m.opt.timestep = timing.physics_dt
+  else:
+    raise ValueError(f"unknown robot {robot!r}; valid robots: hand, panda")
   hand = m.body("hand").id
   hand_mass = float(m.body_subtreemass[hand])
   # ROMAN: force = action x mass (ours: x accel_scale), linear drag 7.5 -> damping = drag x mass
-  for axis in "xyz":
-    m.actuator_gear[m.actuator(f"hand_{axis}").id, 0] = hand_mass * control.accel_scale
-    m.dof_damping[m.joint(f"hand_{axis}").dofadr[0]] = hand_mass * control.drag
+  # (the Panda realises the same motion with its controller instead, panda.Arm.torques)
+  if panda is None:
+    for axis in "xyz":
+      m.actuator_gear[m.actuator(f"hand_{axis}").id, 0] = hand_mass * control.accel_scale
+      m.dof_damping[m.joint(f"hand_{axis}").dofadr[0]] = hand_mass * control.drag
   for side in ("left", "right"):
     m.actuator_gear[m.actuator(f"finger_{side}").id, 0] = control.grip_force
 
   d = mujoco.MjData(m)
+  if panda is not None:  # the arm in its home posture: the grip at the hand's home
+    q_home = panda.home_posture(m)
+    d.qpos[panda.arm_qpos_slice(m)] = q_home
   mujoco.mj_forward(m, d)
   jq = lambda n: int(m.joint(n).qposadr[0])
   jv = lambda n: int(m.joint(n).dofadr[0])
   sensor = {}
-  for name in SENSORS + ("finger_left", "finger_right"):
+  for name in SENSORS + ("finger_left", "finger_right") + (() if panda is None else ("grip_vel",)):
     s = m.sensor(name)
     sensor[name] = (int(s.adr[0]), int(s.adr[0] + s.dim[0]))
 
@@ -121,8 +142,10 @@ def load_scene(timing: LabTiming = LabTiming(), control: LabControl = LabControl
       model=m,
       qpos0=np.array(m.qpos0, np.float32),
       q_drawer=jq("drawer"), q_door=jq("door"), q_button=jq("button"), q_vial=jq("vial"),
-      q_cover=jq("cover"), q_rack=jq("rack"), q_hand=jq("hand_x"), q_fingers=jq("finger_left"),
-      v_vial=jv("vial"), v_cover=jv("cover"), v_rack=jv("rack"), v_hand=jv("hand_x"),
+      q_cover=jq("cover"), q_rack=jq("rack"), q_fingers=jq("finger_left"),
+      q_hand=jq("hand_x") if panda is None else None,
+      v_vial=jv("vial"), v_cover=jv("cover"), v_rack=jv("rack"),
+      v_hand=jv("hand_x") if panda is None else None,
       sensor=sensor,
       home=np.array(d.site("grip").xpos, np.float32),
       unpacking_pad=(_site(m, "unpacking_pad") - [0, 0, pad.size[2]]).astype(np.float32),
@@ -146,4 +169,8 @@ def load_scene(timing: LabTiming = LabTiming(), control: LabControl = LabControl
       hand_mass=hand_mass,
       timing=timing,
       control=control,
+      robot=robot,
+      q_arm=None if panda is None else jq("joint1"),
+      v_arm=None if panda is None else jv("joint1"),
+      arm=None if panda is None else panda.Arm(m, control, timing, q_home),
   )

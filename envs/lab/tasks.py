@@ -76,7 +76,7 @@ def facts(scene: Scene, th: LabThresholds, view: PhysicsView) -> Facts:
   force = jnp.concatenate([sen("finger_left"), sen("finger_right")]) / scene.control.grip_force
   return Facts(
       grip=sen("grip"),
-      grip_vel=v[scene.v_hand : scene.v_hand + 3],
+      grip_vel=v[scene.v_hand : scene.v_hand + 3] if scene.robot == "hand" else sen("grip_vel"),
       finger_open=jnp.mean(fingers) / scene.finger_travel,
       finger_force=jnp.clip(force, 0.0, 1.0),
       drawer_frac=q[scene.q_drawer] / th.drawer_travel,

@@ -66,7 +66,8 @@ def make_lab_env(config: configs.TrainConfig):
         return hierarchy.make_planner_env(config)
     from envs.lab import LabEnv
 
-    return LabEnv(subtasks=tuple(config.subtasks), noise_cm=config.noise_cm, backend=config.backend)
+    return LabEnv(subtasks=tuple(config.subtasks), noise_cm=config.noise_cm, backend=config.backend,
+                  robot=config.robot)
 
 
 def load_lab_demos(config: configs.TrainConfig) -> Demonstrations:
@@ -114,6 +115,41 @@ def load_config(run_dir: str) -> configs.TrainConfig:
             raise configs.ConfigError(f"{path}: unknown key {key!r}")
         fields[key] = tuple(value) if isinstance(value, list) else value
     return configs.TrainConfig(**fields)
+
+
+LEARNED = ("params", "net_state", "opt_state", "bc_opt_state", "disc_params", "disc_opt_state", "obs_stats")
+
+
+def init_learned_from(source_dir: str, fresh: TrainState, make_env=make_lab_env) -> TrainState:
+    """`fresh` (a new run's initial state) with the LEARNED parts of source_dir's latest
+    checkpoint: networks, optimisers, observation normaliser, discriminator. The worlds,
+    counters and rng stay fresh, so the source may differ in what its env state holds
+    (e.g. trained on robot="hand", fine-tuned on "panda") and in num_envs; its networks
+    must match this run's. The source's layout comes from its own config.json (traced
+    with eval_shape, not compiled)."""
+    source = load_config(source_dir)
+    env = make_env(source)
+    per_iteration = source.num_envs * source.unroll_length
+    agent = actor_critic.build(source, env.observation_size, env.action_size,
+                               math.ceil(source.total_env_steps / per_iteration))
+    uses_demos = source.bc_strength > 0 or source.gail_strength > 0
+    trainer = make_trainer(source, env, agent, source.num_envs, use_demos=uses_demos)
+    device = jax.sharding.SingleDeviceSharding(jax.devices()[0])
+    abstract = jax.eval_shape(trainer.init, jax.random.PRNGKey(0))
+    abstract = checkpoint.abstract_like(abstract, jax.tree.map(lambda _: device, abstract))
+    ckpt = checkpoint.Checkpointer(source_dir)
+    try:
+        old = ckpt.restore(abstract)
+    finally:
+        ckpt.close()
+    parts = {}
+    for name in LEARNED:
+        new_part, old_part = getattr(fresh, name), getattr(old, name)
+        if jax.tree.structure(new_part) != jax.tree.structure(old_part) or any(
+                a.shape != b.shape for a, b in zip(jax.tree.leaves(new_part), jax.tree.leaves(old_part))):
+            raise configs.ConfigError(f"init_from={source_dir}: its {name} does not fit this run's networks")
+        parts[name] = jax.tree.map(lambda n, o: jax.device_put(o.astype(n.dtype), n.sharding), new_part, old_part)
+    return fresh.replace(**parts)
 
 
 def _write_pretrain_curve(run_dir: str, losses: np.ndarray) -> None:
@@ -228,6 +264,10 @@ def train(
         abstract = checkpoint.abstract_like(jax.eval_shape(trainer.init, jax.random.PRNGKey(0)), state_sh)
         state = ckpt.restore(abstract)
         say(f"resumed {run_dir} at iteration {int(state.iteration)}, env step {int(state.env_steps)}")
+    elif config.init_from:
+        state = init_learned_from(config.init_from, init(jax.random.PRNGKey(config.seed)), make_lab_env)
+        say(f"initialised from {config.init_from}'s latest checkpoint (networks, optimiser, normaliser, "
+            f"discriminator; fresh worlds and counters)")
     else:
         state = init(jax.random.PRNGKey(config.seed))
         if config.bc_pretrain_steps > 0 and demos_device is not None:
