@@ -58,10 +58,14 @@ def main(argv=None) -> int:
         runner = evaluation.make_pool_runner(mixed, actor, lambda key, j: lab.reset_to(key, case=cases[j]),
                                              keys, cell, worlds)
         t0 = time.perf_counter()
-        success, _, _ = evaluation.run_pool(runner, jax.random.PRNGKey(args.seed), args.episodes * len(args.cases))
-        rates = [100 * success[i * args.episodes:(i + 1) * args.episodes].mean() for i in range(len(args.cases))]
+        success, _, pointer = evaluation.run_pool(runner, jax.random.PRNGKey(args.seed), args.episodes * len(args.cases))
+        part = lambda x, i: x[i * args.episodes:(i + 1) * args.episodes]
+        rates = [100 * part(success, i).mean() for i in range(len(args.cases))]
         print(f"{noise:4.1f}   " + " ".join(f"{r:6.1f}" for r in rates) + f"   ({time.perf_counter() - t0:.0f} s)",
               flush=True)
+        for i, case in enumerate(args.cases):  # where the failed episodes stopped (evaluate's JSON field)
+            stopped, done = evaluation.progress_of(case, part(success, i), part(pointer, i))
+            print(f"       case {case}: {done:.1f}/{case} manipulations done; failures stopped at {stopped}")
     return 0
 
 
