@@ -30,6 +30,34 @@ def oracle_action(state):
     return jnp.stack([2.0 * chain - 1.0, 1.0 - 2.0 * chain], axis=-1).astype(jnp.float32)
 
 
+def return_aware_actor(lab) -> "evaluation.Actor":
+    """The oracle with a later handover: after manipulation k is done, keep k's skill until
+    the grip is back within the skill episodes' return radius of the start (what the skill
+    was trained to finish with), then hand over to the pointer's skill. Memory: (previous
+    pointer (N,), handing-over flag (N,), owning chain (N,))."""
+    radius = lab.thresholds.return_radius
+
+    def outputs(chain):  # chain 1 or 2 -> planner outputs (N, 2)
+        one = (chain == 1).astype(jnp.float32)
+        return jnp.stack([2.0 * one - 1.0, 1.0 - 2.0 * one], axis=-1)
+
+    def init(state):
+        pointer = jnp.asarray(state.info["subtask"], jnp.int32)
+        return pointer, jnp.zeros(pointer.shape, bool), hierarchy.chain_of(pointer).astype(jnp.int32)
+
+    def act(state, memory, key):
+        prev, pending, owner = memory
+        pointer = jnp.asarray(state.info["subtask"], jnp.int32)
+        grip = jax.vmap(lambda s: lab.facts(s).grip)(state)
+        home = jnp.linalg.norm(grip - state.pipeline_state.episode.start, axis=-1) <= radius
+        moved = pointer != prev
+        pending = (pending | moved) & ~(home & ~moved)  # a move starts a handover; home ends it
+        owner = jnp.where(pending, jnp.where(moved, hierarchy.chain_of(prev), owner), hierarchy.chain_of(pointer))
+        return outputs(owner), (pointer, pending, owner.astype(jnp.int32))
+
+    return evaluation.Actor(init=init, act=act)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--noise", type=float, nargs="+", default=[0.5, 2.0])
@@ -37,6 +65,8 @@ def main(argv=None) -> int:
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument("--checkpoint", default=evaluation.DEFAULT_CHECKPOINTS["hiker"])
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--handover", choices=("pointer", "return"), default="pointer",
+                   help="pointer: switch as soon as a manipulation is done; return: after the grip is back at the start")
     args = p.parse_args(argv)
     from envs.lab import LabEnv
 
@@ -47,12 +77,14 @@ def main(argv=None) -> int:
     assert (oracle_action(type("S", (), {"info": {"subtask": labels}})())
             == hierarchy.planner_targets(labels, "hiker")).all()
     worlds = evaluation.DEFAULT_WORLDS["cpu" if backend == "mujoco" else "accelerator"]
-    print(f"HIKER skills ({args.checkpoint}) under the oracle planner, {args.episodes} episodes per cell, {backend}")
+    print(f"HIKER skills ({args.checkpoint}) under the oracle planner (handover: {args.handover}), "
+          f"{args.episodes} episodes per cell, {backend}")
     print("noise  " + " ".join(f"Case {c}" for c in args.cases))
     for noise in args.noise:
         lab = LabEnv(case=args.cases[0], noise_cm=noise, backend=backend)
         mixed = hierarchy.MixedSkillEnv(lab, h.skills, "hiker")
-        actor = evaluation.Actor.stateless(lambda state, key: oracle_action(state))
+        actor = (return_aware_actor(lab) if args.handover == "return"
+                 else evaluation.Actor.stateless(lambda state, key: oracle_action(state)))
         keys, cell = evaluation.episode_keys(args.seed, args.cases, noise, args.episodes)
         cases = jnp.asarray(args.cases, jnp.int32)
         runner = evaluation.make_pool_runner(mixed, actor, lambda key, j: lab.reset_to(key, case=cases[j]),
