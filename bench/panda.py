@@ -16,42 +16,22 @@ import argparse
 import json
 import os
 import platform
-import time
+import sys
 
 import jax
 import mujoco
 
 from envs.lab import LabEnv
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from env import bench_mjx as bench_env_step  # noqa: E402  (bench/env.py)
+
 
 def bench(env: LabEnv, worlds: int, steps: int, seed: int = 0) -> dict:
-  """Env steps/s and physics steps/s of env over `worlds` worlds, `steps` env steps."""
-  vstep = jax.vmap(env.step)
-
-  @jax.jit
-  def run(state, key):
-    def body(carry, _):
-      state, key = carry
-      key, k = jax.random.split(key)
-      a = jax.random.uniform(k, (worlds, env.action_size), minval=-1.0, maxval=1.0)
-      return (vstep(state, a), key), ()
-
-    return jax.lax.scan(body, (state, key), None, length=steps)[0]
-
-  state = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(seed), worlds))
-  jax.block_until_ready(state)
-  t0 = time.perf_counter()
-  compiled = run.lower(state, jax.random.PRNGKey(1)).compile()
-  compile_s = time.perf_counter() - t0
-  state, key = compiled(state, jax.random.PRNGKey(1))  # warm-up
-  jax.block_until_ready(state)
-  t0 = time.perf_counter()
-  state, key = compiled(state, jax.random.PRNGKey(1))  # the same actions for both robots
-  jax.block_until_ready(state)
-  wall = time.perf_counter() - t0
-  env_sps = worlds * steps / wall
-  return dict(robot=env.robot, backend=env.backend, worlds=worlds, env_steps=steps, wall_s=wall,
-              compile_s=compile_s, env_steps_per_s=env_sps, physics_steps_per_s=env_sps * env.scene.substeps)
+  """Env steps/s and physics steps/s of env over `worlds` worlds, `steps` env steps:
+  bench/env.py's jit(lax.scan(vmap(step))) timing (uniform random actions from fixed keys,
+  so both robots get the same ones), on the env's own backend."""
+  return dict(bench_env_step(env, worlds, steps, seed), robot=env.robot, backend=env.backend)
 
 
 def main(argv=None):
