@@ -60,6 +60,7 @@ def _episodes(text: str) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
+    from hiker_jax.configs import ROBOTS
     from hiker_jax.evaluation import DEFAULT_CHECKPOINTS, METHODS
 
     p = argparse.ArgumentParser(prog=PROG, description="Long-horizon success table of HIKER / ROMAN / the scripted expert.")
@@ -80,7 +81,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--worlds", type=_episodes, default=None,
                    help="worlds stepped at once (default 8192 on an accelerator, 64 on CPU; at most the episodes of a noise level)")
     p.add_argument("--chunk", type=_episodes, default=100, help="decisions per jitted call (progress granularity)")
-    p.add_argument("--robot", choices=("hand", "panda"), default="hand",
+    p.add_argument("--robot", choices=ROBOTS, default="hand",
                    help="hand: the floating hand (default); panda: the same hand on a Franka Panda arm")
     p.add_argument("--no-progress", action="store_true")
     return p

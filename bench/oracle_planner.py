@@ -24,10 +24,15 @@ import jax.numpy as jnp  # noqa: E402
 from hiker_jax import evaluation, hierarchy  # noqa: E402
 
 
+def chain_outputs(chain):
+    """(N,) skill model 1 or 2 -> (N, 2) planner outputs: +1 for it, -1 for the other."""
+    one = (chain == 1).astype(jnp.float32)
+    return jnp.stack([2.0 * one - 1.0, 1.0 - 2.0 * one], axis=-1)
+
+
 def oracle_action(state):
-    """(N,) pointer -> (N, 2) planner outputs: +1 for the owning chain, -1 for the other."""
-    chain = jnp.asarray(state.info["subtask"]) % 2  # odd manipulations: skill 1
-    return jnp.stack([2.0 * chain - 1.0, 1.0 - 2.0 * chain], axis=-1).astype(jnp.float32)
+    """(N,) pointer -> (N, 2) planner outputs selecting the chain that owns it."""
+    return chain_outputs(hierarchy.chain_of(jnp.asarray(state.info["subtask"])))
 
 
 def return_aware_actor(lab) -> "evaluation.Actor":
@@ -36,10 +41,6 @@ def return_aware_actor(lab) -> "evaluation.Actor":
     was trained to finish with), then hand over to the pointer's skill. Memory: (previous
     pointer (N,), handing-over flag (N,), owning chain (N,))."""
     radius = lab.thresholds.return_radius
-
-    def outputs(chain):  # chain 1 or 2 -> planner outputs (N, 2)
-        one = (chain == 1).astype(jnp.float32)
-        return jnp.stack([2.0 * one - 1.0, 1.0 - 2.0 * one], axis=-1)
 
     def init(state):
         pointer = jnp.asarray(state.info["subtask"], jnp.int32)
@@ -53,7 +54,7 @@ def return_aware_actor(lab) -> "evaluation.Actor":
         moved = pointer != prev
         pending = (pending | moved) & ~(home & ~moved)  # a move starts a handover; home ends it
         owner = jnp.where(pending, jnp.where(moved, hierarchy.chain_of(prev), owner), hierarchy.chain_of(pointer))
-        return outputs(owner), (pointer, pending, owner.astype(jnp.int32))
+        return chain_outputs(owner), (pointer, pending, owner.astype(jnp.int32))
 
     return evaluation.Actor(init=init, act=act)
 

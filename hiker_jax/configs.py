@@ -21,7 +21,7 @@ DEFAULT_DEMOS = {"skill1": "envs/lab/data/chain1.npz", "skill2": "envs/lab/data/
 HIKER_HIDDEN = (16, 16, 16)  # paper V-A: three 16-wide DyKAN hidden layers
 ROMAN_HIDDEN = (256, 256, 256)  # paper V-A / ROMAN: three 256-wide hidden layers
 BACKENDS = ("auto", "mjx", "mujoco")
-ROBOTS = ("hand", "panda")
+ROBOTS = ("hand", "panda")  # envs.lab.config.ROBOTS (configs stays free of MuJoCo imports)
 
 
 @dataclasses.dataclass(frozen=True)

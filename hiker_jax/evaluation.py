@@ -100,7 +100,9 @@ class CellResult:
     @property
     def needs(self) -> tuple:
         """The manipulations of the case: the last `case` of 1..7."""
-        return tuple(range(8 - self.case, 8))
+        from envs.lab.cases import case_needs
+
+        return case_needs(self.case)
 
     @property
     def success_rate(self) -> float:
@@ -318,9 +320,11 @@ def progress_of(case: int, success: np.ndarray, pointer: np.ndarray) -> tuple[di
     so manipulations before it are done). stopped_at: {"m": failed episodes stopped at
     manipulation m} over the case's manipulations; manipulations_done: mean per episode,
     a success counting all `case` of them."""
-    first = 8 - case
-    done = np.where(success, case, np.clip(pointer - first, 0, case))
-    stopped = {str(m): int(np.sum(~success & (pointer == m))) for m in range(first, 8)}
+    from envs.lab.cases import case_needs
+
+    needs = case_needs(case)
+    done = np.where(success, case, np.clip(pointer - needs[0], 0, case))
+    stopped = {str(m): int(np.sum(~success & (pointer == m))) for m in needs}
     return stopped, float(done.mean())
 
 

@@ -8,6 +8,9 @@ from __future__ import annotations
 
 import dataclasses
 
+# The robots a LabEnv can carry the hand with (envs/lab/panda.py for the arm).
+ROBOTS = ("hand", "panda")
+
 
 @dataclasses.dataclass(frozen=True)
 class LabTiming:

@@ -59,12 +59,11 @@ from flax import struct
 from envs.lab import cases as cases_mod
 from envs.lab import noise as noise_mod
 from envs.lab import observation, tasks
-from envs.lab.config import LabControl, LabThresholds, LabTiming
+from envs.lab.config import ROBOTS, LabControl, LabThresholds, LabTiming
 from envs.lab.physics import BACKENDS, PhysicsState, make_physics
 from envs.lab.scene import load_scene
 from envs.lab.starts import build_qpos
 
-ROBOTS = ("hand", "panda")
 DEFAULT_SUBTASKS = (1, 3, 5, 7)  # skill model 1's chain (HIKER's dual chain)
 SUCCESS_BONUS = 1000.0
 # ROMAN's per-step shaping weights (facts file, "Rewards")

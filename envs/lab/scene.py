@@ -14,7 +14,7 @@ from typing import Any, Optional
 import mujoco
 import numpy as np
 
-from envs.lab.config import LabControl, LabTiming
+from envs.lab.config import ROBOTS, LabControl, LabTiming
 
 ASSET = os.path.join(os.path.dirname(__file__), "assets", "lab.xml")
 
@@ -109,7 +109,7 @@ def load_scene(timing: LabTiming = LabTiming(), control: LabControl = LabControl
     m = mujoco.MjModel.from_xml_path(ASSET)
     m.opt.timestep = timing.physics_dt
   else:
-    raise ValueError(f"unknown robot {robot!r}; valid robots: hand, panda")
+    raise ValueError(f"unknown robot {robot!r}; valid robots: {', '.join(ROBOTS)}")
   hand = m.body("hand").id
   hand_mass = float(m.body_subtreemass[hand])
   # ROMAN: force = action x mass (ours: x accel_scale), linear drag 7.5 -> damping = drag x mass
