@@ -32,28 +32,36 @@ from envs.lab.experts_rollout import rollout_cells
 GROUPS = (1, 2, 3, 4, 5, 6, 7)
 
 
-def pooled_cells(envs, policy, episodes: int, key: jax.Array, worlds: int, chunk: int = 200) -> dict:
+def pooled_cells(envs, policy, episodes: int, key: jax.Array, worlds: int, chunk: int = 200,
+                 expected_length=None, label: str = "") -> dict:
   """rollout_cells' results (same episodes: episode i plays envs[i % K] from
-  split(key, K * episodes)[i]) from a pool of `worlds` worlds."""
+  split(key, K * episodes)[i]) from a pool of `worlds` worlds. expected_length: cell
+  index -> a number; the pool starts the cells expected to run longest first. Prints the
+  compile time and, every 30 s, the episodes ended (a run cut short still says where it was)."""
   import jax.numpy as jnp
   import numpy as np
 
-  from hiker_jax.evaluation import Actor, make_pool_runner
+  from hiker_jax.evaluation import Actor, longest_first, make_pool_runner
 
   n = episodes * len(envs)
   which = jnp.arange(n, dtype=jnp.int32) % len(envs)
   keys = jax.random.split(key, n)
   actor = Actor(init=jax.vmap(policy.init),
                 act=lambda state, memory, k: jax.vmap(policy.step)(state, memory))
-  start, advance = make_pool_runner(envs[0], actor, [e.reset for e in envs], keys, which, worlds)
+  order = None if expected_length is None else longest_first(np.asarray(which), expected_length)
+  start, advance = make_pool_runner(envs[0], actor, [e.reset for e in envs], keys, which, worlds, order=order)
   t0 = time.perf_counter()
   start_c = start.lower(key).compile()
   pool = start_c(key)
   advance_c = advance.lower(pool, jnp.int32(chunk)).compile()
   compile_s = time.perf_counter() - t0
-  t0 = time.perf_counter()
+  print(f"[{label}] compiled in {compile_s:.1f} s; {n} episodes on {min(worlds, n)} worlds", flush=True)
+  t0 = last = time.perf_counter()
   pool = start_c(key)
-  while int(pool.finished) < n:
+  while (finished := int(pool.finished)) < n:
+    if time.perf_counter() - last > 30:
+      last = time.perf_counter()
+      print(f"[{label}] {finished}/{n} episodes ended after {last - t0:.0f} s", flush=True)
     pool = advance_c(pool, jnp.int32(chunk))
   wall = time.perf_counter() - t0
   success, length = np.asarray(pool.success), np.asarray(pool.length)
@@ -78,7 +86,10 @@ def run_cells(kind: str, noise: float, episodes: int, backend: str, seed: int,
     envs = [LabEnv(case=g, noise_cm=noise, backend=backend) for g in GROUPS]
   key = jax.random.fold_in(jax.random.PRNGKey(seed), int(noise * 100))
   if pool_worlds > 0 and max_decisions is None:
-    r = pooled_cells(envs, scripted_policy(envs[0]), episodes, key, pool_worlds)
+    # case g chains g manipulations: its episodes start first
+    longest = (lambda i: GROUPS[i]) if kind == "case" else None
+    r = pooled_cells(envs, scripted_policy(envs[0]), episodes, key, pool_worlds,
+                     expected_length=longest, label=f"{kind} noise {noise} cm")
   else:
     r = rollout_cells(envs, scripted_policy(envs[0]), episodes, key, steps=max_decisions)
   cells = {str(g): c for g, c in zip(GROUPS, r.pop("cells"))}

@@ -32,7 +32,7 @@ class TrainConfig:
     noise_cm: float = 0.5
     backend: str = "auto"  # auto: "mjx" on an accelerator, "mujoco" (C MuJoCo) on CPU
     robot: str = "hand"  # "hand" (floating) or "panda" (the same hand on a Franka arm, envs/lab/panda.py)
-    init_from: str = ""  # a run dir whose latest checkpoint's learned parts start this run (fine-tuning)
+    init_from: str = ""  # fine-tuning: a run dir (its latest checkpoint's learned parts) or an exported policy (its actor)
     demos: str = DEFAULT_DEMOS["skill1"]
     # --- hierarchy (planner configs only; see hiker_jax/hierarchy.py) -------------------
     mixing: str = ""  # "hiker" (2 softmax weights) or "roman" (7 weights); "" = a skill
@@ -78,6 +78,11 @@ class TrainConfig:
     # normaliser starts from the demonstration states. 0 = off.
     bc_pretrain_steps: int = 0
     bc_pretrain_learning_rate: float = 1e-3
+    # The first this-many iterations update the critics and the discriminator only (the
+    # actor and its log std stay as they start): fresh critics give noise advantages, and
+    # full-size PPO steps on them undo a BC start (approx_kl 0.17 in the first H100
+    # interval, windowed success 0.76 -> 0.08). 0 = off.
+    critic_warmup_iterations: int = 0
     # --- run ---------------------------------------------------------------------------
     seed: int = 0
     log_every_iterations: int = 10
@@ -293,6 +298,8 @@ def validate(config: TrainConfig) -> None:
     positive = ("cpu_num_envs", "unroll_length", "num_minibatches", "num_epochs",
                 "total_env_steps", "log_every_iterations", "checkpoint_every_iterations",
                 "keep_checkpoints")
+    if config.critic_warmup_iterations < 0:
+        raise ConfigError(f"critic_warmup_iterations={config.critic_warmup_iterations} must be >= 0")
     if config.bc_pretrain_steps < 0:
         raise ConfigError(f"bc_pretrain_steps={config.bc_pretrain_steps} must be >= 0")
     if config.max_minutes is not None and not config.max_minutes > 0:

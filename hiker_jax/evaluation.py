@@ -120,7 +120,7 @@ class _Pool:
     memory: object  # the actor's memory (W, ...)
     episode: jax.Array  # (W,) int32 episode each world plays; -1 idle (none left)
     age: jax.Array  # (W,) int32 decisions into that episode
-    next_episode: jax.Array  # () int32 first episode not started yet
+    next_episode: jax.Array  # () int32 position in the play order of the next episode to start
     finished: jax.Array  # () int32 episodes ended
     success: jax.Array  # (E,) bool
     length: jax.Array  # (E,) int32 decisions until the episode ended
@@ -142,7 +142,19 @@ def episode_keys(seed: int, cases: Sequence[int], noise_cm: float, episodes: int
     return keys, case_index
 
 
-def make_pool_runner(env, actor: Actor, resets, keys: jax.Array, case_index: jax.Array, worlds: int):
+def longest_first(labels, expected_length) -> np.ndarray:
+    """A play order for make_pool_runner: episodes of the labels expected to run longest
+    first (stable within a label). expected_length: label (int) -> any sortable number.
+    The pool's wall time is its busiest stretch plus the last episodes' tail, so starting
+    the long ones (a case of seven manipulations, or one likely to run to the cap) early
+    leaves short episodes to fill the end."""
+    labels = np.asarray(labels)
+    rank = np.array([expected_length(int(j)) for j in labels], dtype=np.float64)
+    return np.argsort(-rank, kind="stable").astype(np.int32)
+
+
+def make_pool_runner(env, actor: Actor, resets, keys: jax.Array, case_index: jax.Array, worlds: int,
+                     order=None):
     """(start(rng) -> pool, advance(pool, n) -> pool), both jitted, for E = len(keys) episodes.
 
     env: the unbatched Brax env to step (a LabEnv, or MixedSkillEnv for a planner); actor
@@ -153,10 +165,15 @@ def make_pool_runner(env, actor: Actor, resets, keys: jax.Array, case_index: jax
     level as data). `worlds` worlds run at once (vmapped); a world whose episode ends
     (success, failure, or the env's 240 s cap) starts the next episode not yet started, so
     the batch stays full until the last episodes; idle worlds are frozen. advance runs up
-    to n decisions, or until every episode has ended. Each episode's result depends only on
-    its key (and label), not on the pool size or the order of play."""
+    to n decisions, or until every episode has ended. order: (E,) permutation, the order in
+    which episodes start (default 0..E-1; see longest_first); results stay indexed by
+    episode. Each episode's result depends only on its key (and label), not on the pool
+    size or the order of play."""
     num = int(keys.shape[0])
     worlds = min(int(worlds), num)
+    order = jnp.arange(num, dtype=jnp.int32) if order is None else jnp.asarray(order, jnp.int32)
+    if order.shape != (num,):
+        raise ValueError(f"order has shape {order.shape}, expected ({num},): a permutation of the episodes")
     if callable(resets):
         reset = jax.vmap(resets)
     else:
@@ -167,7 +184,7 @@ def make_pool_runner(env, actor: Actor, resets, keys: jax.Array, case_index: jax
         return jax.tree.map(lambda n, o: jnp.where(mask.reshape(mask.shape + (1,) * (n.ndim - 1)), n, o), new, old)
 
     def start(rng):
-        ids = jnp.arange(worlds, dtype=jnp.int32)
+        ids = order[:worlds]
         state = reset(keys[ids], case_index[ids])
         return _Pool(state, actor.init(state), ids, jnp.zeros(worlds, jnp.int32), jnp.int32(worlds),
                      jnp.int32(0), jnp.zeros(num, bool), jnp.zeros(num, jnp.int32), jnp.zeros(num, jnp.int32), rng)
@@ -188,16 +205,16 @@ def make_pool_runner(env, actor: Actor, resets, keys: jax.Array, case_index: jax
             success = p.success.at[slot].set(nxt.metrics["success"] > 0, mode="drop")
             length = p.length.at[slot].set(p.age + 1, mode="drop")
             pointer = p.pointer.at[slot].set(jnp.asarray(nxt.info["subtask"], jnp.int32), mode="drop")
-            # the worlds that ended take the next episodes, in world order
-            new_id = p.next_episode + jnp.cumsum(ended.astype(jnp.int32)) - 1
-            refill = ended & (new_id < num)
+            # the worlds that ended take the next episodes of the play order, in world order
+            new_pos = p.next_episode + jnp.cumsum(ended.astype(jnp.int32)) - 1
+            refill = ended & (new_pos < num)
+            new_id = order[jnp.clip(new_pos, 0, num - 1)]
             episode = jnp.where(ended, jnp.where(refill, new_id, -1), p.episode)
             state, memory = where(active, nxt, p.state), where(active, memory, p.memory)
 
             def fresh(args):
                 state, memory = args
-                ids = jnp.clip(new_id, 0, num - 1)
-                new_state = reset(keys[ids], case_index[ids])
+                new_state = reset(keys[new_id], case_index[new_id])
                 return where(refill, new_state, state), where(refill, actor.init(new_state), memory)
 
             state, memory = jax.lax.cond(jnp.any(refill), fresh, lambda a: a, (state, memory))
@@ -295,7 +312,9 @@ def evaluate(methods: Sequence[str], noises: Sequence[float], cases: Sequence[in
             def reset(key, j, lab=lab, cell_case=cell_case, cell_noise=cell_noise, table=table):
                 return lab.reset_to(key, case=cell_case[j], noise_cm=lab_noise.pick(table, cell_noise[j]))
 
-            runner = make_pool_runner(step_env, actor, reset, keys, cell, worlds)
+            # case k chains k manipulations: its episodes start first (a shorter tail)
+            order = longest_first(np.asarray(cell), lambda j, cc=np.asarray(cell_case): cc[j])
+            runner = make_pool_runner(step_env, actor, reset, keys, cell, worlds, order=order)
             done_before = bar.n
             t0 = time.perf_counter()
             success, length, pointer = run_pool(runner, jax.random.PRNGKey(seed), total * len(group), chunk,

@@ -142,12 +142,22 @@ def test_pool_results_do_not_depend_on_the_pool_size():
     lab = LabEnv(case=1, noise_cm=1.0, backend="mujoco")
     env, actor = evaluation.method_actor("expert", lab)
     keys, case_index = evaluation.episode_keys(0, [1], 1.0, 3)
-    out = [evaluation.run_pool(evaluation.make_pool_runner(env, actor, [lab.reset], keys, case_index, w),
-                               jax.random.PRNGKey(0), 3) for w in (3, 1)]
-    np.testing.assert_array_equal(out[0][0], out[1][0])
-    np.testing.assert_array_equal(out[0][1], out[1][1])
-    np.testing.assert_array_equal(out[0][2], out[1][2])
+    # 3 worlds at once; 1 world in turn; 2 worlds playing the episodes in reverse order
+    runs = [(3, None), (1, None), (2, np.array([2, 1, 0]))]
+    out = [evaluation.run_pool(evaluation.make_pool_runner(env, actor, [lab.reset], keys, case_index, w, order=o),
+                               jax.random.PRNGKey(0), 3) for w, o in runs]
+    for other in out[1:]:
+        for a, b in zip(out[0], other):
+            np.testing.assert_array_equal(a, b)
     assert out[0][0].all() and (out[0][1] > 1).all() and len(set(out[0][1].tolist())) > 1
+
+
+def test_longest_first_plays_the_longest_labels_first():
+    from hiker_jax import evaluation
+
+    labels = np.array([0, 1, 2, 0, 1, 2])
+    order = evaluation.longest_first(labels, lambda j: [1, 7, 3][j])
+    assert order.tolist() == [1, 4, 2, 5, 0, 3]  # label 1 (7), then 2 (3), then 0; stable
 
 
 def test_progress_of_counts_where_failed_episodes_stopped():

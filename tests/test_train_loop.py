@@ -145,3 +145,45 @@ def test_init_from_copies_the_learned_parts_only(tmp_path):
                for a, b in zip(jax.tree.leaves(fresh.params), jax.tree.leaves(src.params)))
     assert int(state.env_steps) == 0 and int(state.iteration) == 0
     assert jax.tree.leaves(state.env_state)[0].shape[0] == other.num_envs
+
+    # an exported policy (what ships under hiker_jax/checkpoints) gives the actor only
+    from hiker_jax import policy_io
+    policy_io.export_policy(policy_io.load_policy(str(tmp_path / "src")), str(tmp_path / "export"))
+    state = init_learned_from(str(tmp_path / "export"), fresh, make_env=lambda c: env)
+    for part in (lambda s: s.params["actor"], lambda s: s.params["log_std"], lambda s: s.net_state["actor"],
+                 lambda s: s.obs_stats):
+        for a, b in zip(jax.tree.leaves(part(state)), jax.tree.leaves(part(src))):
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    for part in (lambda s: s.params["critic_e"], lambda s: s.disc_params, lambda s: s.opt_state):
+        for a, b in zip(jax.tree.leaves(part(state)), jax.tree.leaves(part(fresh))):
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+def test_critic_warmup_keeps_the_actor_and_trains_the_critics():
+    """critic_warmup_iterations=1: the first iteration moves the critics (and the
+    discriminator) but not the actor's weights or log std; the second moves the actor."""
+    from toy_env import toy_setup
+
+    env, demos = toy_setup()
+    config = small_config("skill1", hidden=(8,), critic_warmup_iterations=1)
+    agent = actor_critic.build(config, env.observation_size, env.action_size, total_iterations=4)
+    trainer = make_trainer(config, env, agent, config.num_envs, use_demos=True)
+    mesh = parallel.make_mesh()
+    init, iteration, _ = parallel.compile_trainer(trainer, mesh)
+    demos_device = parallel.put_replicated(demos.as_jax(), mesh)
+    state = init(jax.random.PRNGKey(0))
+    host = [jax.device_get(state)]  # the iteration donates its input state
+    for _ in range(2):
+        state = iteration(state, demos_device)[0]
+        host.append(jax.device_get(state))
+    s0, s1, s2 = host
+
+    def same(a, b):
+        return all(np.array_equal(x, y) for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)))
+
+    x = jnp.asarray(np.asarray(demos.obs[:16]))
+    mean = lambda s: np.asarray(agent.policy_mean({"actor": s.params["actor"]}, {"actor": s.net_state["actor"]}, x))  # noqa: E731
+    np.testing.assert_allclose(mean(s1), mean(s0), atol=1e-6)  # the grid may grow; the function may not change
+    assert same(s1.params["log_std"], s0.params["log_std"])
+    assert not same(s1.params["critic_e"], s0.params["critic_e"]) and not same(s1.disc_params, s0.disc_params)
+    assert not np.allclose(mean(s2), mean(s1), atol=1e-6)

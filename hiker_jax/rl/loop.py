@@ -17,6 +17,7 @@ import typing
 from typing import Optional
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from hiker_jax import checkpoint, configs
@@ -120,13 +121,49 @@ def load_config(run_dir: str) -> configs.TrainConfig:
 LEARNED = ("params", "net_state", "opt_state", "bc_opt_state", "disc_params", "disc_opt_state", "obs_stats")
 
 
+def _fits(new_part, old_part) -> bool:
+    return jax.tree.structure(new_part) == jax.tree.structure(old_part) and all(
+        a.shape == b.shape for a, b in zip(jax.tree.leaves(new_part), jax.tree.leaves(old_part)))
+
+
+def init_actor_from_policy(source_dir: str, fresh: TrainState) -> TrainState:
+    """`fresh` with the actor of an exported policy (hiker_jax.policy_io; e.g. a shipped
+    skill under hiker_jax/checkpoints): its weights, DyKAN grid state, log std and
+    observation normaliser. An export holds nothing else, so the critics, discriminator
+    and optimisers start fresh."""
+    from hiker_jax import policy_io
+
+    try:
+        policy = policy_io.load_policy(source_dir)
+    except policy_io.PolicyLoadError as err:
+        raise configs.ConfigError(f"init_from={source_dir}: {err}") from None
+    parts = dict(actor=policy.actor_params, actor_state=policy.actor_state, log_std=policy.log_std,
+                 obs_stats=policy.obs_stats)
+    mine = dict(actor=fresh.params["actor"], actor_state=fresh.net_state["actor"], log_std=fresh.params["log_std"],
+                obs_stats=fresh.obs_stats)
+    for name in parts:
+        if not _fits(mine[name], parts[name]):
+            raise configs.ConfigError(f"init_from={source_dir}: its {name} does not fit this run's networks")
+    put = lambda new, old: jax.tree.map(lambda n, o: jax.device_put(jnp.asarray(o, n.dtype), n.sharding), new, old)  # noqa: E731
+    parts = {k: put(mine[k], v) for k, v in parts.items()}
+    params = dict(fresh.params, actor=parts["actor"], log_std=parts["log_std"])
+    net_state = dict(fresh.net_state, actor=parts["actor_state"])
+    return fresh.replace(params=params, net_state=net_state, obs_stats=parts["obs_stats"])
+
+
 def init_learned_from(source_dir: str, fresh: TrainState, make_env=make_lab_env) -> TrainState:
     """`fresh` (a new run's initial state) with the LEARNED parts of source_dir's latest
     checkpoint: networks, optimisers, observation normaliser, discriminator. The worlds,
     counters and rng stay fresh, so the source may differ in what its env state holds
     (e.g. trained on robot="hand", fine-tuned on "panda") and in num_envs; its networks
     must match this run's. The source's layout comes from its own config.json (traced
-    with eval_shape, not compiled)."""
+    with eval_shape, not compiled). A source without training checkpoints but with an
+    exported policy (a shipped skill) gives the actor only (init_actor_from_policy)."""
+    from hiker_jax import policy_io
+
+    if (not os.path.isdir(os.path.join(source_dir, "checkpoints"))
+            and os.path.isdir(os.path.join(source_dir, policy_io.POLICY_SUBDIR))):
+        return init_actor_from_policy(source_dir, fresh)
     source = load_config(source_dir)
     env = make_env(source)
     per_iteration = source.num_envs * source.unroll_length
@@ -145,8 +182,7 @@ def init_learned_from(source_dir: str, fresh: TrainState, make_env=make_lab_env)
     parts = {}
     for name in LEARNED:
         new_part, old_part = getattr(fresh, name), getattr(old, name)
-        if jax.tree.structure(new_part) != jax.tree.structure(old_part) or any(
-                a.shape != b.shape for a, b in zip(jax.tree.leaves(new_part), jax.tree.leaves(old_part))):
+        if not _fits(new_part, old_part):
             raise configs.ConfigError(f"init_from={source_dir}: its {name} does not fit this run's networks")
         parts[name] = jax.tree.map(lambda n, o: jax.device_put(o.astype(n.dtype), n.sharding), new_part, old_part)
     return fresh.replace(**parts)
@@ -266,8 +302,10 @@ def train(
         say(f"resumed {run_dir} at iteration {int(state.iteration)}, env step {int(state.env_steps)}")
     elif config.init_from:
         state = init_learned_from(config.init_from, init(jax.random.PRNGKey(config.seed)), make_lab_env)
-        say(f"initialised from {config.init_from}'s latest checkpoint (networks, optimiser, normaliser, "
-            f"discriminator; fresh worlds and counters)")
+        what = ("exported actor (weights, grid, log std, normaliser; fresh critics, discriminator, optimiser)"
+                if not os.path.isdir(os.path.join(config.init_from, "checkpoints")) else
+                "latest checkpoint (networks, optimiser, normaliser, discriminator)")
+        say(f"initialised from {config.init_from}'s {what}; fresh worlds and counters")
     else:
         state = init(jax.random.PRNGKey(config.seed))
         if config.bc_pretrain_steps > 0 and demos_device is not None:

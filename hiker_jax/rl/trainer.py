@@ -233,6 +233,9 @@ class Trainer:
             "value_e": v_e, "value_i": v_i, "target_e": flat(target_e), "target_i": flat(target_i),
         }
         bc_decay = bc.bc_decay(ts.env_steps, cfg.bc_steps) if cfg.bc_strength > 0 else jnp.zeros(())
+        # 0 during the critic warm-up: the actor's gradients (and BC steps) are zeroed, so
+        # its Adam moments stay 0 and its parameters do not move
+        train_actor = (ts.iteration >= cfg.critic_warmup_iterations).astype(jnp.float32)
         num_mb = cfg.num_minibatches
         mb_size = (T * B) // num_mb
         updates_per_iteration = cfg.num_epochs * num_mb
@@ -242,6 +245,9 @@ class Trainer:
             mb, demo_idx, disc_key, update_step = inputs
             grads, aux = jax.grad(self._ppo_loss, has_aux=True)(params, net_state, mb)
             aux["grad_norm"] = optax.tree.norm(grads)
+            if cfg.critic_warmup_iterations > 0:
+                grads = dict(grads, **{k: jax.tree.map(lambda g: train_actor * g, grads[k])
+                                       for k in ("actor", "log_std")})
             updates, opt_state = self.optimizer.update(grads, opt_state, params)
             params = optax.apply_updates(params, updates)
             if self.use_demos:
@@ -250,6 +256,8 @@ class Trainer:
                 bc_value, bc_grads = jax.value_and_grad(self._bc_loss)(
                     params["actor"], net_state, demo_x, demo_a
                 )
+                if cfg.critic_warmup_iterations > 0:
+                    bc_grads = jax.tree.map(lambda g: train_actor * g, bc_grads)
                 bc_updates, bc_opt_state = self.bc_optimizer.update(bc_grads, bc_opt_state)
                 bc_updates = jax.tree.map(lambda u: bc_decay * u, bc_updates)
                 params = dict(params, actor=optax.apply_updates(params["actor"], bc_updates))
