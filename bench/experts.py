@@ -120,12 +120,15 @@ def main():
                   help="stop episodes after this many decisions (default: the env's cap, 800 / 2400); "
                        "an episode not done by then counts as a failure")
   ap.add_argument("--pool-worlds", type=int, default=None,
-                  help="worlds of the episode pool (default 8192 on an accelerator, 0 on a CPU); "
+                  help="worlds of the episode pool (default on an accelerator 8192 for the skill "
+                       "episodes, 2048 for the long-horizon cases, whose episodes are up to 15x longer: "
+                       "the pool keeps its width until its last episode ends; 0 on a CPU); "
                        "0: one world per episode, run to the slowest episode's end")
   ap.add_argument("--json", default=None, help="write results here")
   args = ap.parse_args()
-  if args.pool_worlds is None:
-    args.pool_worlds = 0 if jax.default_backend() == "cpu" else 8192
+  on_cpu = jax.default_backend() == "cpu"
+  pool_worlds = {k: args.pool_worlds if args.pool_worlds is not None else
+                 0 if on_cpu else (8192 if k == "subtask" else 2048) for k in ("subtask", "case")}
   kinds = ("subtask", "case") if args.only is None else (args.only,)
   device = jax.devices()[0]
   results = {}
@@ -136,14 +139,14 @@ def main():
       return
     os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
     payload = dict(backend=args.backend, device=device.device_kind, platform=platform.platform(),
-                   episodes_per_cell=args.episodes, seed=args.seed, pool_worlds=args.pool_worlds,
+                   episodes_per_cell=args.episodes, seed=args.seed, pool_worlds=pool_worlds,
                    total_wall_s=time.perf_counter() - t_all, results=[results[k] for k in results])
     with open(args.json, "w") as f:
       json.dump(payload, f, indent=1)
 
   for kind in kinds:
     for n in args.noise:
-      r = run_cells(kind, n, args.episodes, args.backend, args.seed, args.max_decisions, args.pool_worlds)
+      r = run_cells(kind, n, args.episodes, args.backend, args.seed, args.max_decisions, pool_worlds[kind])
       results[(kind, n)] = r
       print(f"[{kind} noise {n} cm] {r['worlds']} worlds, cap {r['decision_cap']}: compile {r['compile_s']:.1f} s, run {r['wall_s']:.1f} s, "
             f"{r['env_steps'] / r['wall_s']:.0f} env steps/s", flush=True)
