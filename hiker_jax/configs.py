@@ -83,6 +83,12 @@ class TrainConfig:
     # full-size PPO steps on them undo a BC start (approx_kl 0.17 in the first H100
     # interval, windowed success 0.76 -> 0.08). 0 = off.
     critic_warmup_iterations: int = 0
+    # Keep the observation normaliser as the BC start set it (the demonstration states'
+    # statistics) instead of updating it with every rollout: a BC-started DyKAN actor
+    # loses most of its success when the first rollouts shift its input statistics
+    # (skill 1 at 0.5 cm: 75/46/30/13 % with the demonstrations' statistics, 15/10/0/4 %
+    # after one rollout's update). Needs bc_pretrain_steps > 0.
+    freeze_obs_stats: bool = False
     # --- run ---------------------------------------------------------------------------
     seed: int = 0
     log_every_iterations: int = 10
@@ -298,6 +304,9 @@ def validate(config: TrainConfig) -> None:
     positive = ("cpu_num_envs", "unroll_length", "num_minibatches", "num_epochs",
                 "total_env_steps", "log_every_iterations", "checkpoint_every_iterations",
                 "keep_checkpoints")
+    if config.freeze_obs_stats and config.bc_pretrain_steps <= 0 and not config.init_from:
+        raise ConfigError("freeze_obs_stats=true keeps the statistics of the BC start: it needs "
+                          "bc_pretrain_steps > 0 (or init_from a trained run)")
     if config.critic_warmup_iterations < 0:
         raise ConfigError(f"critic_warmup_iterations={config.critic_warmup_iterations} must be >= 0")
     if config.bc_pretrain_steps < 0:

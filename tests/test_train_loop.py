@@ -184,6 +184,24 @@ def test_critic_warmup_keeps_the_actor_and_trains_the_critics():
     x = jnp.asarray(np.asarray(demos.obs[:16]))
     mean = lambda s: np.asarray(agent.policy_mean({"actor": s.params["actor"]}, {"actor": s.net_state["actor"]}, x))  # noqa: E731
     np.testing.assert_allclose(mean(s1), mean(s0), atol=1e-6)  # the grid may grow; the function may not change
-    assert same(s1.params["log_std"], s0.params["log_std"])
+    assert same(s1.params["log_std"], s0.params["log_std"]) and same(s1.obs_stats, s0.obs_stats)
     assert not same(s1.params["critic_e"], s0.params["critic_e"]) and not same(s1.disc_params, s0.disc_params)
-    assert not np.allclose(mean(s2), mean(s1), atol=1e-6)
+    assert not np.allclose(mean(s2), mean(s1), atol=1e-6) and not same(s2.obs_stats, s1.obs_stats)
+
+
+def test_freeze_obs_stats_keeps_the_normaliser_and_needs_a_bc_start():
+    from toy_env import toy_setup
+
+    env, demos = toy_setup()
+    with pytest.raises(configs.ConfigError, match="bc_pretrain_steps"):
+        configs.validate(small_config("skill1", freeze_obs_stats=True))
+    config = small_config("skill1", hidden=(8,), freeze_obs_stats=True, bc_pretrain_steps=2)
+    agent = actor_critic.build(config, env.observation_size, env.action_size, total_iterations=4)
+    trainer = make_trainer(config, env, agent, config.num_envs, use_demos=True)
+    state = jax.jit(trainer.init)(jax.random.PRNGKey(0))
+    state, _ = jax.jit(trainer.pretrain)(state, demos.as_jax())
+    before = jax.device_get(state.obs_stats)
+    state, _ = jax.jit(trainer.iteration)(state, demos.as_jax())
+    for a, b in zip(jax.tree.leaves(before), jax.tree.leaves(jax.device_get(state.obs_stats))):
+        np.testing.assert_array_equal(a, b)
+    assert float(before.count) == demos.obs.shape[0]  # the demonstrations' statistics

@@ -296,6 +296,10 @@ class Trainer:
 
         env_steps = ts.env_steps + T * B
         obs_stats = normalize.update(stats, flat(tr.obs)) if cfg.normalize_observations else stats
+        if cfg.freeze_obs_stats:
+            obs_stats = stats
+        elif cfg.critic_warmup_iterations > 0:  # the actor's inputs stay as its start saw them
+            obs_stats = jax.tree.map(lambda new, old: jnp.where(train_actor > 0, new, old), obs_stats, stats)
 
         # Per-subtask episode statistics of the episodes that ended in this rollout.
         ended = jnp.maximum(tr.termination, tr.truncation)
