@@ -4,8 +4,8 @@
 #     the long-horizon table of the shipped (hand-trained) HIKER hierarchy with the hand and
 #     with the Panda arm (MJX, noise 0.5 and 2.0 cm, EPISODES per cell), while skill models
 #     1 and 2 are fine-tuned on the arm from the shipped exports for MINUTES (init_from:
-#     actor, grid and normaliser; fresh critics, warmed up first so the BC-like start
-#     survives their first updates)
+#     actor, grid and normaliser; fresh critics trained alone for the first 20 iterations
+#     and the normaliser held, so the hand-trained behaviour survives the critics' start)
 #   bash bench/gpu_panda.sh after EPISODES
 #     the fine-tuned skills with the shipped planner (runs/export/hiker_panda), the same table
 # Results and the fine-tuned exports go to $OUT/panda_*.json and $OUT/panda.tar.gz.
@@ -26,7 +26,7 @@ if [ "$stage" = before ]; then
     python3 -m envs.lab.demos --subtasks 1 3 5 7 --episodes 200 --noise 0.5 --seed 1 --out runs/demos/chain1_200.npz 2>&1 | grep -v -i warp &
     python3 -m envs.lab.demos --subtasks 2 4 6 --episodes 200 --noise 0.5 --seed 2 --out runs/demos/chain2_200.npz 2>&1 | grep -v -i warp &
     wait; }
-  common="robot=panda num_envs=1024 max_minutes=$minutes bc_strength=1.0 bc_steps=4000000 critic_warmup_iterations=20 checkpoint_every_iterations=20 log_every_iterations=5 total_env_steps=100000000"
+  common="robot=panda num_envs=1024 max_minutes=$minutes bc_strength=1.0 bc_steps=4000000 critic_warmup_iterations=20 freeze_obs_stats=true checkpoint_every_iterations=20 log_every_iterations=5 total_env_steps=100000000"
   for k in 1 2; do
     rm -rf runs/skill${k}_panda
     ( time python3 train.py --config skill$k --out runs/skill${k}_panda --no-progress \
