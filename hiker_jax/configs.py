@@ -55,6 +55,10 @@ class TrainConfig:
     num_epochs: int = 3
     total_env_steps: int = 16_000_000  # ROMAN trained each skill for 16 M to 320 M steps
     learning_rate: float = 3e-4
+    # The actor's (and log std's) Adam rate; None: learning_rate. With a narrow policy
+    # (std e^-2) after a BC start, 3e-4 gives approx_kl 0.2-0.3 and clip fractions of
+    # 0.2-0.45 in the first actor updates.
+    actor_learning_rate: Optional[float] = None
     max_grad_norm: float = 0.5
     gamma: float = 0.99
     gae_lambda: float = 0.95
@@ -320,6 +324,8 @@ def validate(config: TrainConfig) -> None:
         raise ConfigError(f"num_envs={config.num_envs} must be a positive integer or none")
     if not config.hidden or any(h <= 0 for h in config.hidden):
         raise ConfigError(f"hidden={config.hidden} must be positive widths, e.g. 16,16,16")
+    if config.actor_learning_rate is not None and not config.actor_learning_rate > 0:
+        raise ConfigError(f"actor_learning_rate={config.actor_learning_rate} must be > 0 (or none)")
     for key in ("learning_rate", "gail_learning_rate", "clip_epsilon"):
         if not getattr(config, key) > 0:
             raise ConfigError(f"{key}={getattr(config, key)} must be > 0")

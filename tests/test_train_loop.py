@@ -205,3 +205,23 @@ def test_freeze_obs_stats_keeps_the_normaliser_and_needs_a_bc_start():
     for a, b in zip(jax.tree.leaves(before), jax.tree.leaves(jax.device_get(state.obs_stats))):
         np.testing.assert_array_equal(a, b)
     assert float(before.count) == demos.obs.shape[0]  # the demonstrations' statistics
+
+
+def test_actor_learning_rate_sets_the_actors_step_only():
+    """actor_learning_rate: the actor's Adam rate (critics keep learning_rate). Adam's
+    first step moves each parameter by about its rate, so 1e-9 leaves the actor within
+    1e-8 while the critics move."""
+    from toy_env import toy_setup
+
+    env, demos = toy_setup()
+    with pytest.raises(configs.ConfigError, match="actor_learning_rate"):
+        configs.validate(small_config("skill1", actor_learning_rate=0.0))
+    config = small_config("skill1", hidden=(8,), actor_learning_rate=1e-9, bc_strength=0.0)
+    agent = actor_critic.build(config, env.observation_size, env.action_size, total_iterations=4)
+    trainer = make_trainer(config, env, agent, config.num_envs, use_demos=True)
+    state = jax.jit(trainer.init)(jax.random.PRNGKey(0))
+    before = jax.device_get(state.params)
+    after = jax.device_get(jax.jit(trainer.iteration)(state, demos.as_jax())[0].params)
+    moved = lambda k: max(float(np.max(np.abs(a - b))) for a, b in zip(jax.tree.leaves(after[k]), jax.tree.leaves(before[k])))  # noqa: E731
+    assert moved("actor") < 1e-7 and moved("log_std") < 1e-7
+    assert moved("critic_e") > 1e-5

@@ -75,15 +75,18 @@ class Trainer:
         """Adam with the gradient norm clipped per network (the actor with its log-std,
         each critic on its own): the critics' gradients scale with the returns (a success
         is worth 0.1 x 1000), and one global clip would let them shrink the actor's step."""
-        def clipped_adam():
+        def clipped_adam(learning_rate):
             return optax.chain(
                 optax.clip_by_global_norm(self.config.max_grad_norm),
-                optax.adam(self.config.learning_rate),
+                optax.adam(learning_rate),
             )
 
+        cfg = self.config
+        actor_rate = cfg.learning_rate if cfg.actor_learning_rate is None else cfg.actor_learning_rate
         labels = {"actor": "actor", "log_std": "actor", "critic_e": "critic_e", "critic_i": "critic_i"}
         return optax.multi_transform(
-            {"actor": clipped_adam(), "critic_e": clipped_adam(), "critic_i": clipped_adam()},
+            {"actor": clipped_adam(actor_rate), "critic_e": clipped_adam(cfg.learning_rate),
+             "critic_i": clipped_adam(cfg.learning_rate)},
             lambda params: {key: jax.tree.map(lambda _: labels[key], value) for key, value in params.items()},
         )
 
