@@ -89,9 +89,8 @@ class TrainConfig:
     critic_warmup_iterations: int = 0
     # Keep the observation normaliser as the BC start set it (the demonstration states'
     # statistics) instead of updating it with every rollout: a BC-started DyKAN actor
-    # loses most of its success when the first rollouts shift its input statistics
-    # (skill 1 at 0.5 cm: 75/46/30/13 % with the demonstrations' statistics, 15/10/0/4 %
-    # after one rollout's update). Needs bc_pretrain_steps > 0.
+    # loses most of its success when the rollouts shift its input statistics under it
+    # (results/cpu-2026-12-12/bc_start_study.json). Needs bc_pretrain_steps > 0.
     freeze_obs_stats: bool = False
     # --- run ---------------------------------------------------------------------------
     seed: int = 0
