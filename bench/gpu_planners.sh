@@ -6,6 +6,8 @@
 # hierarchies (runs/export/{hiker,roman}_hierarchy) and packs them with the curves and
 # logs into $OUT/planners.tar.gz.
 #   bash bench/gpu_planners.sh MINUTES WORLDS [extra --set overrides...]   (on the GPU machine)
+# PLANNERS="hiker" trains HIKER's only; HIKER_SKILLS=DIR1,DIR2 replaces the shipped skills
+# (e.g. runs/export/skill1,runs/export/skill2 from bench/gpu_skills.sh on this machine).
 set -uo pipefail
 out="${OUT:-out}"; mkdir -p "$out"
 minutes="${1:-6}"; worlds="${2:-1024}"; shift 2 || true
@@ -13,17 +15,25 @@ source "$(dirname "$0")/gpu_setup.sh"
 export XLA_PYTHON_CLIENT_MEM_FRACTION=0.3
 logs=/tmp/planner_logs; mkdir -p $logs
 train_timeout="${TRAIN_TIMEOUT:-480}"
-[ -d runs/export/roman/skill7 ] || { echo "runs/export/roman/skill1..7 missing: run bench/gpu_roman.sh first"; exit 2; }
+planners="${PLANNERS:-hiker roman}"
+hiker_skills="${HIKER_SKILLS:-hiker_jax/checkpoints/hiker/skill1,hiker_jax/checkpoints/hiker/skill2}"
+case " $planners " in *" roman "*)
+  [ -d runs/export/roman/skill7 ] || { echo "runs/export/roman/skill1..7 missing: run bench/gpu_roman.sh first"; exit 2; };;
+esac
 if [ "${EXPERTS:-0}" = 1 ]; then
   ( timeout "${EXPERTS_TIMEOUT:-540}" python3 bench/experts.py --episodes "${EXPERT_EPISODES:-1000}" --pool-worlds 4096 \
       --json "$out/experts.json" 2>&1 | grep -v -i warp > "$out/experts.log" ) &
 fi
 common="num_envs=$worlds max_minutes=$minutes bc_pretrain_steps=3000 log_every_iterations=10 checkpoint_every_iterations=50"
 roman_skills=$(echo runs/export/roman/skill{1,2,3,4,5,6,7} | tr ' ' ',')
+case " $planners " in *" hiker "*)
 ( time timeout $train_timeout python3 train.py --config planner --out runs/planner_seed0 --no-progress \
-    --set $common skill_runs=hiker_jax/checkpoints/hiker/skill1,hiker_jax/checkpoints/hiker/skill2 "$@" ) > $logs/train_planner.log 2>&1 &
+    --set $common skill_runs=$hiker_skills "$@" ) > $logs/train_planner.log 2>&1 & ;;
+esac
+case " $planners " in *" roman "*)
 ( time timeout $train_timeout python3 train.py --config roman_planner --out runs/roman_planner_seed0 --no-progress \
-    --set $common skill_runs=$roman_skills "$@" ) > $logs/train_roman_planner.log 2>&1 &
+    --set $common skill_runs=$roman_skills "$@" ) > $logs/train_roman_planner.log 2>&1 & ;;
+esac
 wait
 echo "=== trained $(date -u +%T)"
 for n in planner roman_planner; do grep -v -i warp $logs/train_$n.log | grep -v '^  ' | tail -5; done
