@@ -185,6 +185,10 @@ def test_critic_warmup_keeps_the_actor_and_trains_the_critics():
     mean = lambda s: np.asarray(agent.policy_mean({"actor": s.params["actor"]}, {"actor": s.net_state["actor"]}, x))  # noqa: E731
     np.testing.assert_allclose(mean(s1), mean(s0), atol=1e-6)  # the grid may grow; the function may not change
     assert same(s1.params["log_std"], s0.params["log_std"]) and same(s1.obs_stats, s0.obs_stats)
+    # the actor's optimisers are held too (their step counts start at the first real step)
+    assert same(s1.opt_state.inner_states["actor"], s0.opt_state.inner_states["actor"])
+    assert same(s1.bc_opt_state, s0.bc_opt_state)
+    assert not same(s1.opt_state.inner_states["critic_e"], s0.opt_state.inner_states["critic_e"])
     assert not same(s1.params["critic_e"], s0.params["critic_e"]) and not same(s1.disc_params, s0.disc_params)
     assert not np.allclose(mean(s2), mean(s1), atol=1e-6) and not same(s2.obs_stats, s1.obs_stats)
 

@@ -236,9 +236,14 @@ class Trainer:
             "value_e": v_e, "value_i": v_i, "target_e": flat(target_e), "target_i": flat(target_i),
         }
         bc_decay = bc.bc_decay(ts.env_steps, cfg.bc_steps) if cfg.bc_strength > 0 else jnp.zeros(())
-        # 0 during the critic warm-up: the actor's gradients (and BC steps) are zeroed, so
-        # its Adam moments stay 0 and its parameters do not move
+        # 0 during the critic warm-up: the actor's gradients (and BC steps) are zeroed and
+        # its optimiser states held, so its parameters do not move and its Adam starts
+        # afresh after the warm-up (an Adam whose step count ran on with zero gradients
+        # takes its first real steps without bias correction: up to ~6x the rate)
         train_actor = (ts.iteration >= cfg.critic_warmup_iterations).astype(jnp.float32)
+
+        def hold_unless_training(new, old):
+            return jax.tree.map(lambda n, o: jnp.where(train_actor > 0, n, o), new, old)
         num_mb = cfg.num_minibatches
         mb_size = (T * B) // num_mb
         updates_per_iteration = cfg.num_epochs * num_mb
@@ -251,7 +256,12 @@ class Trainer:
             if cfg.critic_warmup_iterations > 0:
                 grads = dict(grads, **{k: jax.tree.map(lambda g: train_actor * g, grads[k])
                                        for k in ("actor", "log_std")})
-            updates, opt_state = self.optimizer.update(grads, opt_state, params)
+            updates, new_opt_state = self.optimizer.update(grads, opt_state, params)
+            if cfg.critic_warmup_iterations > 0:  # multi_transform's state: one per network
+                inner = dict(new_opt_state.inner_states)
+                inner["actor"] = hold_unless_training(inner["actor"], opt_state.inner_states["actor"])
+                new_opt_state = new_opt_state._replace(inner_states=inner)
+            opt_state = new_opt_state
             params = optax.apply_updates(params, updates)
             if self.use_demos:
                 demo_x = self._normalize(stats, demos["obs"][demo_idx])
@@ -261,7 +271,9 @@ class Trainer:
                 )
                 if cfg.critic_warmup_iterations > 0:
                     bc_grads = jax.tree.map(lambda g: train_actor * g, bc_grads)
-                bc_updates, bc_opt_state = self.bc_optimizer.update(bc_grads, bc_opt_state)
+                bc_updates, new_bc_state = self.bc_optimizer.update(bc_grads, bc_opt_state)
+                bc_opt_state = (hold_unless_training(new_bc_state, bc_opt_state)
+                                if cfg.critic_warmup_iterations > 0 else new_bc_state)
                 bc_updates = jax.tree.map(lambda u: bc_decay * u, bc_updates)
                 params = dict(params, actor=optax.apply_updates(params["actor"], bc_updates))
                 aux["bc_loss"] = bc_value
