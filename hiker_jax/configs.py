@@ -55,9 +55,9 @@ class TrainConfig:
     num_epochs: int = 3
     total_env_steps: int = 16_000_000  # ROMAN trained each skill for 16 M to 320 M steps
     learning_rate: float = 3e-4
-    # The actor's (and log std's) Adam rate; None: learning_rate. With a narrow policy
-    # (std e^-2) after a BC start, 3e-4 gives approx_kl 0.2-0.3 and clip fractions of
-    # 0.2-0.45 in the first actor updates.
+    # The actor's (and log std's) Adam rate; None: learning_rate (the critics keep that).
+    # For a narrow policy (std e^-2) after a BC start; 3e-5 against 3e-4 changed little
+    # over 0.1 M CPU env steps (results/cpu-2026-12-12/bc_start_study.json).
     actor_learning_rate: Optional[float] = None
     max_grad_norm: float = 0.5
     gamma: float = 0.99
@@ -83,9 +83,9 @@ class TrainConfig:
     bc_pretrain_steps: int = 0
     bc_pretrain_learning_rate: float = 1e-3
     # The first this-many iterations update the critics and the discriminator only (the
-    # actor and its log std stay as they start): fresh critics give noise advantages, and
-    # full-size PPO steps on them undo a BC start (approx_kl 0.17 in the first H100
-    # interval, windowed success 0.76 -> 0.08). 0 = off.
+    # actor, its log std, its optimiser states and the normaliser stay as they start):
+    # fresh critics give noise advantages, and full-size PPO steps on them undo a BC start
+    # (approx_kl 0.17 in the first H100 interval, windowed success 0.76 -> 0.08). 0 = off.
     critic_warmup_iterations: int = 0
     # Keep the observation normaliser as the BC start set it (the demonstration states'
     # statistics) instead of updating it with every rollout: a BC-started DyKAN actor

@@ -126,6 +126,19 @@ def _fits(new_part, old_part) -> bool:
         a.shape == b.shape for a, b in zip(jax.tree.leaves(new_part), jax.tree.leaves(old_part)))
 
 
+def _onto(new_part, old_part):
+    """old_part's values with new_part's dtypes and shardings (the fresh run's layout)."""
+    return jax.tree.map(lambda n, o: jax.device_put(jnp.asarray(o, n.dtype), n.sharding), new_part, old_part)
+
+
+def is_exported_policy(source_dir: str) -> bool:
+    """An exported policy (policy_io; actor only) rather than a run with training checkpoints."""
+    from hiker_jax import policy_io
+
+    return (not os.path.isdir(os.path.join(source_dir, "checkpoints"))
+            and os.path.isdir(os.path.join(source_dir, policy_io.POLICY_SUBDIR)))
+
+
 def init_actor_from_policy(source_dir: str, fresh: TrainState) -> TrainState:
     """`fresh` with the actor of an exported policy (hiker_jax.policy_io; e.g. a shipped
     skill under hiker_jax/checkpoints): its weights, DyKAN grid state, log std and
@@ -144,8 +157,7 @@ def init_actor_from_policy(source_dir: str, fresh: TrainState) -> TrainState:
     for name in parts:
         if not _fits(mine[name], parts[name]):
             raise configs.ConfigError(f"init_from={source_dir}: its {name} does not fit this run's networks")
-    put = lambda new, old: jax.tree.map(lambda n, o: jax.device_put(jnp.asarray(o, n.dtype), n.sharding), new, old)  # noqa: E731
-    parts = {k: put(mine[k], v) for k, v in parts.items()}
+    parts = {k: _onto(mine[k], v) for k, v in parts.items()}
     params = dict(fresh.params, actor=parts["actor"], log_std=parts["log_std"])
     net_state = dict(fresh.net_state, actor=parts["actor_state"])
     return fresh.replace(params=params, net_state=net_state, obs_stats=parts["obs_stats"])
@@ -159,10 +171,7 @@ def init_learned_from(source_dir: str, fresh: TrainState, make_env=make_lab_env)
     must match this run's. The source's layout comes from its own config.json (traced
     with eval_shape, not compiled). A source without training checkpoints but with an
     exported policy (a shipped skill) gives the actor only (init_actor_from_policy)."""
-    from hiker_jax import policy_io
-
-    if (not os.path.isdir(os.path.join(source_dir, "checkpoints"))
-            and os.path.isdir(os.path.join(source_dir, policy_io.POLICY_SUBDIR))):
+    if is_exported_policy(source_dir):
         return init_actor_from_policy(source_dir, fresh)
     source = load_config(source_dir)
     env = make_env(source)
@@ -184,7 +193,7 @@ def init_learned_from(source_dir: str, fresh: TrainState, make_env=make_lab_env)
         new_part, old_part = getattr(fresh, name), getattr(old, name)
         if not _fits(new_part, old_part):
             raise configs.ConfigError(f"init_from={source_dir}: its {name} does not fit this run's networks")
-        parts[name] = jax.tree.map(lambda n, o: jax.device_put(o.astype(n.dtype), n.sharding), new_part, old_part)
+        parts[name] = _onto(new_part, old_part)
     return fresh.replace(**parts)
 
 
@@ -303,7 +312,7 @@ def train(
     elif config.init_from:
         state = init_learned_from(config.init_from, init(jax.random.PRNGKey(config.seed)), make_lab_env)
         what = ("exported actor (weights, grid, log std, normaliser; fresh critics, discriminator, optimiser)"
-                if not os.path.isdir(os.path.join(config.init_from, "checkpoints")) else
+                if is_exported_policy(config.init_from) else
                 "latest checkpoint (networks, optimiser, normaliser, discriminator)")
         say(f"initialised from {config.init_from}'s {what}; fresh worlds and counters")
     else:

@@ -310,11 +310,12 @@ class Trainer:
         params, net_state, opt_state, bc_opt_state, disc_params, disc_opt_state = carry
 
         env_steps = ts.env_steps + T * B
-        obs_stats = normalize.update(stats, flat(tr.obs)) if cfg.normalize_observations else stats
-        if cfg.freeze_obs_stats:
+        if cfg.normalize_observations and not cfg.freeze_obs_stats:
+            obs_stats = normalize.update(stats, flat(tr.obs))
+            if cfg.critic_warmup_iterations > 0:  # the actor's inputs stay as its start saw them
+                obs_stats = hold_unless_training(obs_stats, stats)
+        else:
             obs_stats = stats
-        elif cfg.critic_warmup_iterations > 0:  # the actor's inputs stay as its start saw them
-            obs_stats = jax.tree.map(lambda new, old: jnp.where(train_actor > 0, new, old), obs_stats, stats)
 
         # Per-subtask episode statistics of the episodes that ended in this rollout.
         ended = jnp.maximum(tr.termination, tr.truncation)
