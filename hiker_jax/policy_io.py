@@ -99,17 +99,48 @@ def _restore(directory: str):
         return ckptr.restore(os.path.abspath(directory))
 
 
-def _latest_checkpoint(path: str) -> Optional[tuple[int, str]]:
+def checkpoint_iterations(path: str) -> list[int]:
+    """The iterations of the checkpoints kept in run directory `path`, ascending."""
     root = os.path.join(path, "checkpoints")
     if not os.path.isdir(root):
-        return None
-    steps = sorted(int(d) for d in os.listdir(root) if d.isdigit())
+        return []
+    return sorted(int(d) for d in os.listdir(root) if d.isdigit())
+
+
+def _latest_checkpoint(path: str) -> Optional[tuple[int, str]]:
+    steps = checkpoint_iterations(path)
     if not steps:
         return None
-    return steps[-1], os.path.join(root, str(steps[-1]))
+    return steps[-1], os.path.join(path, "checkpoints", str(steps[-1]))
 
 
-def _arrays_from_dir(path: str, hint: str) -> tuple[dict, int]:
+def best_checkpoint(path: str, key: str = "success/mean") -> int:
+    """The kept checkpoint of run `path` whose metrics.csv row (same iteration) has the
+    highest `key` (the windowed training success by default; ties go to the later one).
+
+    Model selection on the training curve only: no evaluation episode is used."""
+    kept = checkpoint_iterations(path)
+    if not kept:
+        raise PolicyLoadError(f"{path}: no checkpoints/<iteration>/ to choose from")
+    metrics = os.path.join(path, "metrics.csv")
+    if not os.path.exists(metrics):
+        raise PolicyLoadError(f"{path}: no metrics.csv to choose a checkpoint by")
+    import csv
+
+    score: dict[int, float] = {}
+    with open(metrics) as f:
+        for row in csv.DictReader(f):
+            value = row.get(key, "")
+            if row.get("iteration") and value not in ("", None):
+                score[int(float(row["iteration"]))] = float(value)
+    scored = [it for it in kept if it in score and math.isfinite(score[it])]
+    if not scored:
+        raise PolicyLoadError(
+            f"{path}: none of the kept checkpoints {kept} has a {key!r} value in metrics.csv")
+    return max(scored, key=lambda it: (score[it], it))
+
+
+def _arrays_from_dir(path: str, hint: str, checkpoint: Optional[int] = None) -> tuple[dict, int]:
     """{actor, actor_state, log_std, obs_stats{count, mean, m2}} and the training step."""
     exported = os.path.join(path, POLICY_SUBDIR)
     if os.path.isdir(exported):
@@ -118,7 +149,13 @@ def _arrays_from_dir(path: str, hint: str) -> tuple[dict, int]:
         meta_path = os.path.join(path, "policy.json")
         step = json.load(open(meta_path)).get("step", -1) if os.path.exists(meta_path) else -1
         return raw, int(step)
-    latest = _latest_checkpoint(path)
+    if checkpoint is not None:
+        if checkpoint not in checkpoint_iterations(path):
+            raise PolicyLoadError(
+                f"{path}: no checkpoint at iteration {checkpoint} (kept: {checkpoint_iterations(path)})")
+        latest = checkpoint, os.path.join(path, "checkpoints", str(checkpoint))
+    else:
+        latest = _latest_checkpoint(path)
     if latest is None:
         raise PolicyLoadError(
             f"{path}: no checkpoint (neither {POLICY_SUBDIR}/ nor checkpoints/<iteration>/){hint}")
@@ -154,6 +191,7 @@ def load_policy(
     subtasks: Optional[Sequence[int]] = None,
     network: Optional[str] = None,
     train_hint: str = "",
+    checkpoint: Optional[int] = None,
 ) -> Policy:
     """Load the actor of a run directory or exported policy at `path`.
 
@@ -161,12 +199,13 @@ def load_policy(
     directory and its checkpoint exist; the parameters fit the network its config.json
     names; and, when given, the observation size, action size, manipulations (the
     config's subtasks) and actor network name. train_hint: the command that makes `path`,
-    appended to "missing" errors."""
+    appended to "missing" errors. checkpoint: a run directory's iteration to load
+    (default: its latest; see `best_checkpoint`)."""
     from hiker_jax.rl import actor_critic
 
     hint = f"; make it with: {train_hint}" if train_hint else ""
     config = _read_config(path, hint)
-    raw, step = _arrays_from_dir(path, hint)
+    raw, step = _arrays_from_dir(path, hint, checkpoint)
     obs_size = int(np.shape(raw["obs_stats"]["mean"])[-1])
     act_size = int(np.shape(raw["log_std"])[-1])
     if observation_size is not None and obs_size != observation_size:
@@ -367,12 +406,27 @@ def main(argv=None) -> int:
     p.add_argument("--out", required=True, help="e.g. hiker_jax/checkpoints/hiker")
     p.add_argument("--weights-dtype", choices=WEIGHT_DTYPES, default="float32",
                    help="float16 halves the files, int8 quarters the weight matrices (loaded back as float32)")
+    p.add_argument("--checkpoint", default="latest",
+                   help="with --run: 'latest', 'best' (the kept checkpoint with the highest windowed "
+                        "training success in metrics.csv) or an iteration number")
     args = p.parse_args(argv)
     try:
         if args.planner_run:
+            if args.checkpoint != "latest":
+                p.error("--checkpoint goes with --run (a hierarchy exports its planner's latest)")
             export_hierarchy(args.planner_run, args.out, args.weights_dtype)
         else:
-            export_policy(load_policy(args.run), args.out, weights_dtype=args.weights_dtype)
+            if args.checkpoint == "latest":
+                chosen = None
+            elif args.checkpoint == "best":
+                chosen = best_checkpoint(args.run)
+            elif args.checkpoint.isdigit():
+                chosen = int(args.checkpoint)
+            else:
+                p.error(f"--checkpoint {args.checkpoint!r}: expected 'latest', 'best' or an iteration number")
+            policy = load_policy(args.run, checkpoint=chosen)
+            export_policy(policy, args.out, weights_dtype=args.weights_dtype)
+            print(f"checkpoint: iteration {policy.step} of {checkpoint_iterations(args.run)}")
     except (PolicyLoadError, FileExistsError) as e:
         p.error(str(e))
     print(f"exported {args.planner_run or args.run} -> {args.out}")

@@ -94,3 +94,37 @@ def test_max_minutes_stops_with_a_checkpoint(setup, tmp_path):
     assert int(result.state.iteration) == 1
     assert checkpoint.Checkpointer(str(tmp_path / "run")).latest_step() == 1
     assert len(result.history) == 1  # the partial log interval is written too
+
+
+def test_export_of_a_chosen_checkpoint(setup, tmp_path):
+    """policy_io loads a named iteration or the one with the best training success."""
+    import csv
+
+    from hiker_jax import policy_io
+
+    env, demos, config, agent = setup
+    config = dataclasses.replace(config, checkpoint_every_iterations=1, keep_checkpoints=4)
+    run = tmp_path / "run"
+    train(config, str(run), env=env, demos=demos, agent=agent, **QUIET)
+    assert policy_io.checkpoint_iterations(str(run)) == [1, 2, 3, 4]
+    # give the logged rows known successes: iteration 2 is the best
+    with open(run / "metrics.csv") as f:
+        rows = list(csv.DictReader(f))
+    for row, success in zip(rows, (0.2, 0.9, 0.5, 0.9 - 1e-6), strict=True):
+        row["success/mean"] = str(success)
+    with open(run / "metrics.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    assert policy_io.best_checkpoint(str(run)) == 2
+    second, latest = policy_io.load_policy(str(run), checkpoint=2), policy_io.load_policy(str(run))
+    assert (second.step, latest.step) == (2, 4)
+    assert any(not np.array_equal(a, b) for a, b in
+               zip(jax.tree.leaves(second.actor_params), jax.tree.leaves(latest.actor_params)))
+    out = tmp_path / "export"
+    assert policy_io.main(["--run", str(run), "--out", str(out), "--checkpoint", "best"]) == 0
+    assert policy_io.load_policy(str(out)).step == 2
+    with pytest.raises(policy_io.PolicyLoadError, match="iteration 7"):
+        policy_io.load_policy(str(run), checkpoint=7)
+    with pytest.raises(SystemExit):
+        policy_io.main(["--run", str(run), "--out", str(tmp_path / "x"), "--checkpoint", "last"])
