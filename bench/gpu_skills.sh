@@ -3,7 +3,8 @@
 # takes part of the GPU's memory; MJX at 2,048 worlds leaves the card room for two), then
 # exports their actors and packs curves, logs and policies into $OUT/skills.tar.gz.
 # runs/export/skillK is the kept checkpoint with the best windowed training success
-# (policy_io --checkpoint best: chosen on the training curve, no evaluation episode);
+# (policy_io --checkpoint best: chosen on the training curve, no evaluation episode;
+# the last one where the run is shorter than one episode cap per world);
 # runs/export/skillK_last is the last one.
 #   bash bench/gpu_skills.sh MINUTES [extra --set overrides...]   (on the GPU machine)
 set -uo pipefail
@@ -29,7 +30,9 @@ wait
 for k in 1 2; do grep -v -i warp "$out/train_skill$k.log" | grep -v '^  "' | tail -8; done
 rm -rf runs/export/skill1 runs/export/skill2 runs/export/skill1_last runs/export/skill2_last
 for k in 1 2; do
-  python3 -m hiker_jax.policy_io --run runs/skill$k --out runs/export/skill$k --checkpoint best 2>&1 | grep -v -i warp
+  python3 -m hiker_jax.policy_io --run runs/skill$k --out runs/export/skill$k --checkpoint best > /tmp/export$k.log 2>&1 \
+    || python3 -m hiker_jax.policy_io --run runs/skill$k --out runs/export/skill$k >> /tmp/export$k.log 2>&1
+  grep -v -i warp /tmp/export$k.log
   python3 -m hiker_jax.policy_io --run runs/skill$k --out runs/export/skill${k}_last 2>&1 | grep -v -i warp
 done
 tar czf "$out/skills.tar.gz" runs/export runs/skill1/bc_pretrain_loss.csv runs/skill2/bc_pretrain_loss.csv runs/skill1/config.json runs/skill1/metrics.csv runs/skill1/reward_curves.png \

@@ -114,11 +114,14 @@ def _latest_checkpoint(path: str) -> Optional[tuple[int, str]]:
     return steps[-1], os.path.join(path, "checkpoints", str(steps[-1]))
 
 
-def best_checkpoint(path: str, key: str = "success/mean") -> int:
+def best_checkpoint(path: str, key: str = "success/mean", episode_cap: int = 0) -> int:
     """The kept checkpoint of run `path` whose metrics.csv row (same iteration) has the
     highest `key` (the windowed training success by default; ties go to the later one).
 
-    Model selection on the training curve only: no evaluation episode is used."""
+    episode_cap: the episode cap in decisions; rows before every world has run that many
+    decisions are skipped, because until then only the short (successful) episodes have
+    ended and the windowed success is biased up. Model selection on the training curve
+    only: no evaluation episode is used."""
     kept = checkpoint_iterations(path)
     if not kept:
         raise PolicyLoadError(f"{path}: no checkpoints/<iteration>/ to choose from")
@@ -127,16 +130,19 @@ def best_checkpoint(path: str, key: str = "success/mean") -> int:
         raise PolicyLoadError(f"{path}: no metrics.csv to choose a checkpoint by")
     import csv
 
+    unroll = _read_config(path, "").unroll_length
+    first = math.ceil(episode_cap / unroll)
     score: dict[int, float] = {}
     with open(metrics) as f:
         for row in csv.DictReader(f):
             value = row.get(key, "")
             if row.get("iteration") and value not in ("", None):
                 score[int(float(row["iteration"]))] = float(value)
-    scored = [it for it in kept if it in score and math.isfinite(score[it])]
+    scored = [it for it in kept if it >= first and it in score and math.isfinite(score[it])]
     if not scored:
         raise PolicyLoadError(
-            f"{path}: none of the kept checkpoints {kept} has a {key!r} value in metrics.csv")
+            f"{path}: none of the kept checkpoints {kept} from iteration {first} on (episode cap "
+            f"{episode_cap} decisions / {unroll} per iteration) has a {key!r} value in metrics.csv")
     return max(scored, key=lambda it: (score[it], it))
 
 
@@ -408,7 +414,8 @@ def main(argv=None) -> int:
                    help="float16 halves the files, int8 quarters the weight matrices (loaded back as float32)")
     p.add_argument("--checkpoint", default="latest",
                    help="with --run: 'latest', 'best' (the kept checkpoint with the highest windowed "
-                        "training success in metrics.csv) or an iteration number")
+                        "training success in metrics.csv, from the first skill episode cap on) "
+                        "or an iteration number")
     args = p.parse_args(argv)
     try:
         if args.planner_run:
@@ -419,7 +426,9 @@ def main(argv=None) -> int:
             if args.checkpoint == "latest":
                 chosen = None
             elif args.checkpoint == "best":
-                chosen = best_checkpoint(args.run)
+                from envs.lab.config import LabTiming
+
+                chosen = best_checkpoint(args.run, episode_cap=LabTiming().skill_steps)
             elif args.checkpoint.isdigit():
                 chosen = int(args.checkpoint)
             else:

@@ -117,13 +117,18 @@ def test_export_of_a_chosen_checkpoint(setup, tmp_path):
         writer.writeheader()
         writer.writerows(rows)
     assert policy_io.best_checkpoint(str(run)) == 2
+    # rows before every world has run one episode cap (here 24 decisions = 3 iterations of 8)
+    # are skipped: their windowed success counts only the short episodes
+    assert policy_io.best_checkpoint(str(run), episode_cap=24) == 4
     second, latest = policy_io.load_policy(str(run), checkpoint=2), policy_io.load_policy(str(run))
     assert (second.step, latest.step) == (2, 4)
     assert any(not np.array_equal(a, b) for a, b in
                zip(jax.tree.leaves(second.actor_params), jax.tree.leaves(latest.actor_params)))
     out = tmp_path / "export"
-    assert policy_io.main(["--run", str(run), "--out", str(out), "--checkpoint", "best"]) == 0
+    assert policy_io.main(["--run", str(run), "--out", str(out), "--checkpoint", "2"]) == 0
     assert policy_io.load_policy(str(out)).step == 2
+    with pytest.raises(SystemExit):  # 4 iterations of 8 decisions: none after a skill episode cap
+        policy_io.main(["--run", str(run), "--out", str(tmp_path / "y"), "--checkpoint", "best"])
     with pytest.raises(policy_io.PolicyLoadError, match="iteration 7"):
         policy_io.load_policy(str(run), checkpoint=7)
     with pytest.raises(SystemExit):
