@@ -149,6 +149,9 @@ def best_checkpoint(path: str, key: str = "success/mean", episode_cap: int = 0) 
 def _arrays_from_dir(path: str, hint: str, checkpoint: Optional[int] = None) -> tuple[dict, int]:
     """{actor, actor_state, log_std, obs_stats{count, mean, m2}} and the training step."""
     exported = os.path.join(path, POLICY_SUBDIR)
+    if os.path.isdir(exported) and checkpoint is not None:
+        raise PolicyLoadError(f"{path}: an exported policy has one checkpoint; iteration {checkpoint} "
+                              "can only be chosen in a run directory")
     if os.path.isdir(exported):
         raw = _restore(exported)
         raw["actor"] = _decode_weights(raw["actor"])  # float16 / int8 exports compute in float32

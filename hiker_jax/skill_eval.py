@@ -61,13 +61,15 @@ def main(argv=None) -> int:
     p.add_argument("--backend", choices=("auto", "mjx", "mujoco"), default="auto")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", default=None, help="write the results here")
+    p.add_argument("--checkpoint", type=int, default=None,
+                   help="a run directory's iteration to evaluate (default: its latest)")
     args = p.parse_args(argv)
     if any(n < 0 for n in args.noise):
         p.error(f"--noise must be >= 0 cm, got {args.noise}")
     if args.episodes <= 0:
         p.error(f"--episodes must be > 0, got {args.episodes}")
     try:
-        policy = policy_io.load_policy(args.policy)
+        policy = policy_io.load_policy(args.policy, checkpoint=args.checkpoint)
     except policy_io.PolicyLoadError as e:
         p.error(str(e))
     subtasks = tuple(args.subtasks or policy.config.subtasks)
@@ -87,7 +89,7 @@ def main(argv=None) -> int:
         with open(args.json, "w") as f:
             json.dump(dict(policy=args.policy, config=policy.config.name, episodes=args.episodes,
                            backend=backend, device=jax.devices()[0].device_kind, seed=args.seed,
-                           results=results), f, indent=2)
+                           step=policy.step, results=results), f, indent=2)
     return 0
 
 

@@ -129,6 +129,8 @@ def test_export_of_a_chosen_checkpoint(setup, tmp_path):
     assert policy_io.load_policy(str(out)).step == 2
     with pytest.raises(SystemExit):  # 4 iterations of 8 decisions: none after a skill episode cap
         policy_io.main(["--run", str(run), "--out", str(tmp_path / "y"), "--checkpoint", "best"])
+    with pytest.raises(policy_io.PolicyLoadError, match="exported policy"):
+        policy_io.load_policy(str(out), checkpoint=2)
     with pytest.raises(policy_io.PolicyLoadError, match="iteration 7"):
         policy_io.load_policy(str(run), checkpoint=7)
     with pytest.raises(SystemExit):
