@@ -20,6 +20,7 @@ config names its skills' directories. Export a trained hierarchy for shipping wi
 from __future__ import annotations
 
 import argparse
+import csv
 import dataclasses
 import json
 import math
@@ -107,11 +108,17 @@ def checkpoint_iterations(path: str) -> list[int]:
     return sorted(int(d) for d in os.listdir(root) if d.isdigit())
 
 
-def _latest_checkpoint(path: str) -> Optional[tuple[int, str]]:
-    steps = checkpoint_iterations(path)
-    if not steps:
-        return None
-    return steps[-1], os.path.join(path, "checkpoints", str(steps[-1]))
+def _checkpoint_dir(path: str, checkpoint: Optional[int] = None) -> Optional[tuple[int, str]]:
+    """(iteration, directory) of run `path`'s checkpoint `checkpoint` (default: the latest);
+    None when the run kept none."""
+    kept = checkpoint_iterations(path)
+    if checkpoint is None:
+        if not kept:
+            return None
+        checkpoint = kept[-1]
+    elif checkpoint not in kept:
+        raise PolicyLoadError(f"{path}: no checkpoint at iteration {checkpoint} (kept: {kept})")
+    return checkpoint, os.path.join(path, "checkpoints", str(checkpoint))
 
 
 def best_checkpoint(path: str, key: str = "success/mean", episode_cap: int = 0) -> int:
@@ -128,8 +135,6 @@ def best_checkpoint(path: str, key: str = "success/mean", episode_cap: int = 0) 
     metrics = os.path.join(path, "metrics.csv")
     if not os.path.exists(metrics):
         raise PolicyLoadError(f"{path}: no metrics.csv to choose a checkpoint by")
-    import csv
-
     unroll = _read_config(path, "").unroll_length
     first = math.ceil(episode_cap / unroll)
     score: dict[int, float] = {}
@@ -149,22 +154,16 @@ def best_checkpoint(path: str, key: str = "success/mean", episode_cap: int = 0) 
 def _arrays_from_dir(path: str, hint: str, checkpoint: Optional[int] = None) -> tuple[dict, int]:
     """{actor, actor_state, log_std, obs_stats{count, mean, m2}} and the training step."""
     exported = os.path.join(path, POLICY_SUBDIR)
-    if os.path.isdir(exported) and checkpoint is not None:
-        raise PolicyLoadError(f"{path}: an exported policy has one checkpoint; iteration {checkpoint} "
-                              "can only be chosen in a run directory")
     if os.path.isdir(exported):
+        if checkpoint is not None:
+            raise PolicyLoadError(f"{path}: an exported policy has one checkpoint; iteration "
+                                  f"{checkpoint} can only be chosen in a run directory")
         raw = _restore(exported)
         raw["actor"] = _decode_weights(raw["actor"])  # float16 / int8 exports compute in float32
         meta_path = os.path.join(path, "policy.json")
         step = json.load(open(meta_path)).get("step", -1) if os.path.exists(meta_path) else -1
         return raw, int(step)
-    if checkpoint is not None:
-        if checkpoint not in checkpoint_iterations(path):
-            raise PolicyLoadError(
-                f"{path}: no checkpoint at iteration {checkpoint} (kept: {checkpoint_iterations(path)})")
-        latest = checkpoint, os.path.join(path, "checkpoints", str(checkpoint))
-    else:
-        latest = _latest_checkpoint(path)
+    latest = _checkpoint_dir(path, checkpoint)
     if latest is None:
         raise PolicyLoadError(
             f"{path}: no checkpoint (neither {POLICY_SUBDIR}/ nor checkpoints/<iteration>/){hint}")

@@ -257,7 +257,7 @@ class Trainer:
                 grads = dict(grads, **{k: jax.tree.map(lambda g: train_actor * g, grads[k])
                                        for k in ("actor", "log_std")})
             updates, new_opt_state = self.optimizer.update(grads, opt_state, params)
-            if cfg.critic_warmup_iterations > 0:  # multi_transform's state: one per network
+            if cfg.critic_warmup_iterations > 0:  # multi_transform: one state per label (actor + log std share one)
                 inner = dict(new_opt_state.inner_states)
                 inner["actor"] = hold_unless_training(inner["actor"], opt_state.inner_states["actor"])
                 new_opt_state = new_opt_state._replace(inner_states=inner)
