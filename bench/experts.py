@@ -41,7 +41,7 @@ def pooled_cells(envs, policy, episodes: int, key: jax.Array, worlds: int, chunk
   import jax.numpy as jnp
   import numpy as np
 
-  from hiker_jax.evaluation import Actor, longest_first, make_pool_runner
+  from hiker_jax.evaluation import DEFAULT_TAIL_WORLDS, Actor, longest_first, make_pool_runner, play_pool
 
   n = episodes * len(envs)
   which = jnp.arange(n, dtype=jnp.int32) % len(envs)
@@ -49,22 +49,21 @@ def pooled_cells(envs, policy, episodes: int, key: jax.Array, worlds: int, chunk
   actor = Actor(init=jax.vmap(policy.init),
                 act=lambda state, memory, k: jax.vmap(policy.step)(state, memory))
   order = None if expected_length is None else longest_first(np.asarray(which), expected_length)
-  start, advance = make_pool_runner(envs[0], actor, [e.reset for e in envs], keys, which, worlds, order=order)
+  runner = make_pool_runner(envs[0], actor, [e.reset for e in envs], keys, which, worlds, order=order)
   t0 = time.perf_counter()
-  start_c = start.lower(key).compile()
-  pool = start_c(key)
-  advance_c = advance.lower(pool, jnp.int32(chunk)).compile()
-  compile_s = time.perf_counter() - t0
-  print(f"[{label}] compiled in {compile_s:.1f} s; {n} episodes on {min(worlds, n)} worlds", flush=True)
-  t0 = last = time.perf_counter()
-  pool = start_c(key)
-  while (finished := int(pool.finished)) < n:
-    if time.perf_counter() - last > 30:
-      last = time.perf_counter()
-      print(f"[{label}] {finished}/{n} episodes ended after {last - t0:.0f} s", flush=True)
-    pool = advance_c(pool, jnp.int32(chunk))
-  wall = time.perf_counter() - t0
-  success, length = np.asarray(pool.success), np.asarray(pool.length)
+  last = [t0]
+
+  def report(finished):  # every 30 s, so that a run cut short says where it was
+    if time.perf_counter() - last[0] > 30:
+      last[0] = time.perf_counter()
+      print(f"[{label}] {finished}/{n} episodes ended {last[0] - t0:.0f} s after the start (compile included)", flush=True)
+
+  print(f"[{label}] compiling; {n} episodes on {min(worlds, n)} worlds", flush=True)
+  run = play_pool(runner, key, n, chunk, report, tail_worlds=DEFAULT_TAIL_WORLDS.get(envs[0].backend))
+  compile_s, wall = run.compile_s, run.wall_s
+  print(f"[{label}] compiled in {compile_s:.1f} s, played in {wall:.1f} s"
+        + (f" (the last {n - run.tail_from} in the tail pool)" if run.tail_from is not None else ""), flush=True)
+  success, length = run.success, run.length
   which = np.asarray(which)
   cells = []
   for i in range(len(envs)):
@@ -74,6 +73,7 @@ def pooled_cells(envs, policy, episodes: int, key: jax.Array, worlds: int, chunk
                       mean_decisions=float(length[mine][ok].mean()) if ok.any() else None,
                       max_decisions=int(length[mine].max())))
   return dict(cells=cells, compile_s=compile_s, wall_s=wall, worlds=min(worlds, n),
+              tail_worlds=DEFAULT_TAIL_WORLDS.get(envs[0].backend), tail_from=run.tail_from,
               env_steps=int(length.sum()), decision_cap=envs[0].max_steps)
 
 

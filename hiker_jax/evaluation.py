@@ -39,7 +39,8 @@ import dataclasses
 import json
 import os
 import time
-from typing import Callable, Optional, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from typing import Callable, NamedTuple, Optional, Sequence
 
 import jax
 import jax.numpy as jnp
@@ -66,6 +67,12 @@ DEFAULT_CHUNK = 100  # decisions per jitted call (10 s of simulated time)
 # Worlds stepped at once. MJX throughput grows with the batch (H200, results/h200-2026-12-12:
 # 19.4k env steps/s at 1,024 worlds, 28.8k at 4,096, 36.9k at 32,768); C MuJoCo: all cores.
 DEFAULT_WORLDS = {"accelerator": 8192, "cpu": 64}
+# Worlds of the tail pool (see play_pool): once every episode has started and no more than
+# this many are still playing, they move to a pool this wide. MJX pays for every world of
+# the batch at every step (an episode that fails runs to the 2,400-decision cap: about 4
+# minutes at 2,048 worlds on an H200, 100 ms a decision), and a narrow batch steps faster.
+# C MuJoCo pays per playing world already (idle worlds cost nothing): no tail pool.
+DEFAULT_TAIL_WORLDS = {"mjx": 128, "mujoco": None}  # by LabEnv backend
 
 
 @dataclasses.dataclass(frozen=True)
@@ -153,9 +160,17 @@ def longest_first(labels, expected_length) -> np.ndarray:
     return np.argsort(-rank, kind="stable").astype(np.int32)
 
 
+class PoolRunner(NamedTuple):
+    """The jitted programs of a world pool (make_pool_runner)."""
+
+    start: Callable  # rng -> pool of W worlds
+    advance: Callable  # (pool, n) -> pool, n more decisions (or until every episode ended)
+    shrink: Callable  # (pool, width) -> the same pool on `width` worlds, those playing first
+
+
 def make_pool_runner(env, actor: Actor, resets, keys: jax.Array, case_index: jax.Array, worlds: int,
-                     order=None):
-    """(start(rng) -> pool, advance(pool, n) -> pool), both jitted, for E = len(keys) episodes.
+                     order=None) -> PoolRunner:
+    """PoolRunner(start, advance, shrink), jitted, for E = len(keys) episodes.
 
     env: the unbatched Brax env to step (a LabEnv, or MixedSkillEnv for a planner); actor
     acts on the batched state; resets: either one reset per case, episode e starting as
@@ -168,7 +183,9 @@ def make_pool_runner(env, actor: Actor, resets, keys: jax.Array, case_index: jax
     to n decisions, or until every episode has ended. order: (E,) permutation, the order in
     which episodes start (default 0..E-1; see longest_first); results stay indexed by
     episode. Each episode's result depends only on its key (and label), not on the pool
-    size or the order of play."""
+    size or the order of play. shrink(pool, width) keeps the worlds still playing (they must
+    number at most `width`) and pads with idle ones: a narrower pool for the last episodes;
+    advance compiles once more for its width."""
     num = int(keys.shape[0])
     worlds = min(int(worlds), num)
     order = jnp.arange(num, dtype=jnp.int32) if order is None else jnp.asarray(order, jnp.int32)
@@ -225,23 +242,73 @@ def make_pool_runner(env, actor: Actor, resets, keys: jax.Array, case_index: jax
 
         return jax.lax.while_loop(cond, body, (jnp.int32(0), pool))[1]
 
-    return jax.jit(start), jax.jit(advance)
+    def shrink(pool: _Pool, width: int) -> _Pool:
+        keep = jnp.argsort(pool.episode < 0, stable=True)[:width]  # playing worlds first
+        take = lambda tree: jax.tree.map(lambda x: x[keep], tree)
+        return pool.replace(state=take(pool.state), memory=take(pool.memory), episode=pool.episode[keep],
+                            age=pool.age[keep])
+
+    return PoolRunner(jax.jit(start), jax.jit(advance), jax.jit(shrink, static_argnums=1))
 
 
-def run_pool(runner, rng: jax.Array, num_episodes: int, chunk: int = DEFAULT_CHUNK,
-             on_progress: Optional[Callable[[int], None]] = None):
-    """Play every episode of runner = make_pool_runner(...). Returns (success (E,) bool,
-    length (E,) int, pointer (E,) int: state.info["subtask"] at the end) as numpy.
-    on_progress(episodes ended) after every chunk."""
-    start, advance = runner
+@dataclasses.dataclass(frozen=True)
+class PoolRun:
+    """What play_pool returns. E episodes."""
+
+    success: np.ndarray  # (E,) bool
+    length: np.ndarray  # (E,) int32 decisions until the episode ended
+    pointer: np.ndarray  # (E,) int32 state.info["subtask"] at the end
+    compile_s: float  # compiling the pool's programs (the tail pool's compiles beside the run)
+    wall_s: float  # playing, after compile_s
+    tail_from: Optional[int]  # episodes ended when the last ones moved to the tail pool (None: never)
+
+
+def play_pool(runner: PoolRunner, rng: jax.Array, num_episodes: int, chunk: int = DEFAULT_CHUNK,
+              on_progress: Optional[Callable[[int], None]] = None,
+              tail_worlds: Optional[int] = None, wait_for_tail: bool = False) -> PoolRun:
+    """Play every episode of runner = make_pool_runner(...), `chunk` decisions per call;
+    on_progress(episodes ended) after every call. tail_worlds: once every episode has
+    started and at most this many are still playing, they move to a pool of tail_worlds
+    worlds (runner.shrink), whose program compiles in a thread while the big pool plays
+    (the move waits until it has; wait_for_tail: block for it instead, so the move happens at
+    the first chance, as tests need). The results are the same (each episode depends only
+    on its key), the tail faster."""
+    n = jnp.int32(chunk)
+    t0 = time.perf_counter()
+    start = runner.start.lower(rng).compile()
     pool = start(rng)
+    advance = runner.advance.lower(pool, n).compile()
+    compile_s = time.perf_counter() - t0
+    worlds = int(pool.episode.shape[0])
+    tail = None
+    if tail_worlds is not None and 0 < tail_worlds < worlds:
+        narrow = jax.eval_shape(lambda p: runner.shrink(p, int(tail_worlds)), pool)
+        executor = ThreadPoolExecutor(max_workers=1)
+        tail = executor.submit(lambda: runner.advance.lower(narrow, n).compile())
+        executor.shutdown(wait=False)
+    tail_from = None
+    t0 = time.perf_counter()
     while True:
-        pool = advance(pool, jnp.int32(chunk))
+        pool = advance(pool, n)
         finished = int(pool.finished)
         if on_progress is not None:
             on_progress(finished)
         if finished >= num_episodes:
-            return np.asarray(pool.success), np.asarray(pool.length), np.asarray(pool.pointer)
+            break
+        # move once the narrow program is ready (never wait for it: the wide pool plays on)
+        if (tail is not None and tail_from is None and (wait_for_tail or tail.done()) and num_episodes - finished <= tail_worlds
+                and int(pool.next_episode) >= num_episodes):
+            pool, advance, tail_from = runner.shrink(pool, int(tail_worlds)), tail.result(), finished
+    return PoolRun(np.asarray(pool.success), np.asarray(pool.length), np.asarray(pool.pointer),
+                   compile_s, time.perf_counter() - t0, tail_from)
+
+
+def run_pool(runner: PoolRunner, rng: jax.Array, num_episodes: int, chunk: int = DEFAULT_CHUNK,
+             on_progress: Optional[Callable[[int], None]] = None, tail_worlds: Optional[int] = None):
+    """play_pool's (success (E,) bool, length (E,) int, pointer (E,) int: state.info["subtask"]
+    at the end) as numpy."""
+    r = play_pool(runner, rng, num_episodes, chunk, on_progress, tail_worlds)
+    return r.success, r.length, r.pointer
 
 
 # ------------------------------------------------------------------------------ methods
@@ -318,7 +385,8 @@ def evaluate(methods: Sequence[str], noises: Sequence[float], cases: Sequence[in
             done_before = bar.n
             t0 = time.perf_counter()
             success, length, pointer = run_pool(runner, jax.random.PRNGKey(seed), total * len(group), chunk,
-                                       (lambda f, b=done_before: bar.update(b + f - bar.n)) if progress else None)
+                                       (lambda f, b=done_before: bar.update(b + f - bar.n)) if progress else None,
+                                       tail_worlds=DEFAULT_TAIL_WORLDS.get(backend))
             wall = time.perf_counter() - t0
             for g, noise in enumerate(group):
                 for i, case in enumerate(cases):
