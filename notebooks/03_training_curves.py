@@ -77,11 +77,16 @@ else:
 # %% [markdown]
 # ## The planner's curves
 # A planner's run logs its long-horizon episodes the same way; shown: the success rate
-# over all its episodes (the `mean` column).
+# over all its episodes (the `mean` column), one line per run (the runs differ in machine,
+# worlds and skills, so they are not seeds of one method). Until the first failed episodes
+# end at the 2,400-decision cap (worlds x 2,400 env steps: 1.2 M at 512 worlds, 2.5 M at
+# 1,024) only successes have ended, so a curve reads high there.
 
 # %%
 if planners:
-    fig = plots.plot_training_curves(analysis.curve_groups(planners), metric="success", ylabel="success rate",
+    per_run = {"planner": {f"{method}: {run.path}": [run] for method, found in planners["planner"].items()
+                           for run in found}}
+    fig = plots.plot_training_curves(analysis.curve_groups(per_run), metric="success", ylabel="success rate",
                                      only=["mean"])
     plots.show(fig, f"{FIGURES}/planner_success_curve.png")
 else:
