@@ -296,8 +296,9 @@ def play_pool(runner: PoolRunner, rng: jax.Array, num_episodes: int, chunk: int 
         if finished >= num_episodes:
             break
         # move once the narrow program is ready (never wait for it: the wide pool plays on)
-        if (tail is not None and tail_from is None and (wait_for_tail or tail.done()) and num_episodes - finished <= tail_worlds
-                and int(pool.next_episode) >= num_episodes):
+        all_started = int(pool.next_episode) >= num_episodes
+        if (tail is not None and tail_from is None and all_started
+                and num_episodes - finished <= tail_worlds and (wait_for_tail or tail.done())):
             pool, advance, tail_from = runner.shrink(pool, int(tail_worlds)), tail.result(), finished
     return PoolRun(np.asarray(pool.success), np.asarray(pool.length), np.asarray(pool.pointer),
                    compile_s, time.perf_counter() - t0, tail_from)
