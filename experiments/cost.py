@@ -2,7 +2,8 @@
 320 M env steps per skill, 240 M for the planner, on 24 to 32 Unity copies).
 
 Reads each run directory's config.json, metrics.csv (last env_steps, steps/s) and, when
-there, train.log (bash `time`'s "real" line: the wall time including compilation), and
+there, train.log (bash `time`'s "real" lines, summed over a resumed run's invocations: the
+wall time including compilation), and
 prints one row per run. A card name is taken from --card (the run directories do not
 record it).
 
@@ -23,8 +24,9 @@ def wall_seconds(run: str):
     path = os.path.join(run, "train.log")
     if not os.path.exists(path):
         return None
-    m = re.search(r"^real\s+(\d+)m([\d.]+)s", open(path).read(), re.M)
-    return 60 * int(m.group(1)) + float(m.group(2)) if m else None
+    # a resumed run's log has one "real" line per invocation: the wall time is their sum
+    found = re.findall(r"^real\s+(\d+)m([\d.]+)s", open(path).read(), re.M)
+    return sum(60 * int(m) + float(s) for m, s in found) if found else None
 
 
 def last_row(run: str) -> dict:
