@@ -223,12 +223,17 @@ def plot_training_curves(groups: Mapping[str, Mapping[str, Sequence[Mapping[str,
 
 
 def plot_skill_success(results: Mapping[str, Mapping[str, Mapping[int, float]]]):
-    """Deterministic success per manipulation (bars) at each noise level, one group of bars
-    per skill. results: {skill label: {noise label: {manipulation: success in [0, 1]}}}."""
+    """Deterministic success per manipulation (bars) at each noise level, one panel per
+    skill, four panels a row. results: {skill label: {noise label: {manipulation: success
+    in [0, 1]}}}."""
     plt = _pyplot()
     skills = list(results)
-    fig, axes = plt.subplots(1, len(skills), figsize=(4.2 * len(skills), 3.0), squeeze=False, sharey=True)
-    for ax, s in zip(axes[0], skills):
+    cols = min(4, len(skills))
+    rows = -(-len(skills) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.0 * rows), squeeze=False, sharey=True)
+    for ax in axes.flat[len(skills):]:
+        ax.set_visible(False)
+    for ax, s in zip(axes.flat, skills):
         noises = list(results[s])
         manips = sorted({m for n in noises for m in results[s][n]})
         width = 0.8 / max(1, len(noises))
@@ -239,8 +244,9 @@ def plot_skill_success(results: Mapping[str, Mapping[str, Mapping[int, float]]])
                       fontsize=8)
         ax.set(title=s, ylim=(0, 100))
         ax.grid(alpha=0.3, axis="y")
-    axes[0, 0].set_ylabel("success (%)")
-    axes[0, -1].legend(fontsize=8, title="noise", title_fontsize=8)
+    for row in axes:
+        row[0].set_ylabel("success (%)")
+    axes[0, cols - 1].legend(fontsize=8, title="noise", title_fontsize=8)
     fig.tight_layout()
     return fig
 

@@ -25,6 +25,11 @@ LOGS = os.environ.get("HIKER_NB_LOGS", "results").split(os.pathsep)  # folders s
 from hiker_jax import analysis, plots
 
 runs = [analysis.load_run(d) for d in analysis.find_runs(LOGS)]
+# a fine-tune (init_from) continues another run: not a seed of its method's curve
+finetunes = [r for r in runs if r.config.get("init_from")]
+if finetunes:
+    print("fine-tune runs, left out of the curves:", ", ".join(r.path for r in finetunes))
+runs = [r for r in runs if not r.config.get("init_from")]
 groups = analysis.group_runs(runs)
 print(analysis.describe_groups(groups))
 skills = {model: methods for model, methods in groups.items() if model.startswith("skill model")}
@@ -64,9 +69,11 @@ plots.show(fig, f"{FIGURES}/fig4_success_curves.png")
 
 # %%
 evals = {}
-for path in sorted(p for root in LOGS for p in glob.glob(os.path.join(root, "**", "skill_eval*.json"), recursive=True)):
+for root, path in sorted((r, p) for r in LOGS for p in glob.glob(os.path.join(r, "**", "skill_eval*.json"), recursive=True)):
     meta, results = analysis.load_skill_eval(path)
-    evals[f"{meta['config']} ({meta['episodes']} episodes, {meta['backend']})"] = results
+    # labelled by the folder the JSON lies in: several files evaluate a skill of one name
+    # (the shipped skill 2 before and after its fine-tune, the H100 default recipe)
+    evals[os.path.relpath(os.path.dirname(path), root)] = results
     print(path, "->", meta["policy"])
 if evals:
     fig = plots.plot_skill_success(evals)
