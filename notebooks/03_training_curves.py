@@ -72,7 +72,7 @@ evals = {}
 for root, path in sorted((r, p) for r in LOGS for p in glob.glob(os.path.join(r, "**", "skill_eval*.json"), recursive=True)):
     meta, results = analysis.load_skill_eval(path)
     # labelled by the folder the JSON lies in: several files evaluate a skill of one name
-    # (the shipped skill 2 before and after its fine-tune, the H100 default recipe)
+    # (skill 2 before and after its fine-tune, the H100 default recipe)
     evals[os.path.relpath(os.path.dirname(path), root)] = results
     print(path, "->", meta["policy"])
 if evals:
