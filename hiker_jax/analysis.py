@@ -89,6 +89,13 @@ def chain_label(config: Mapping) -> str:
     return "manipulations " + ",".join(map(str, subtasks))
 
 
+def split_finetunes(runs: Sequence[RunLog]) -> tuple[list[RunLog], list[RunLog]]:
+    """(runs trained from scratch, fine-tunes): a fine-tune (config init_from) continues
+    another run's policy, so it is not a seed of its method's curve in Fig. 4."""
+    finetunes = [r for r in runs if r.config.get("init_from")]
+    return [r for r in runs if not r.config.get("init_from")], finetunes
+
+
 def group_runs(runs: Sequence[RunLog]) -> dict[str, dict[str, list[RunLog]]]:
     """{model (chain_label): {method (method_label): [runs, by seed]}}, models and methods
     in order of first appearance. Two runs of one method with the same seed are both kept."""

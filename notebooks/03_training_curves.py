@@ -25,11 +25,9 @@ LOGS = os.environ.get("HIKER_NB_LOGS", "results").split(os.pathsep)  # folders s
 from hiker_jax import analysis, plots
 
 runs = [analysis.load_run(d) for d in analysis.find_runs(LOGS)]
-# a fine-tune (init_from) continues another run: not a seed of its method's curve
-finetunes = [r for r in runs if r.config.get("init_from")]
+runs, finetunes = analysis.split_finetunes(runs)  # a fine-tune is not a seed of its method
 if finetunes:
     print("fine-tune runs, left out of the curves:", ", ".join(r.path for r in finetunes))
-runs = [r for r in runs if not r.config.get("init_from")]
 groups = analysis.group_runs(runs)
 print(analysis.describe_groups(groups))
 skills = {model: methods for model, methods in groups.items() if model.startswith("skill model")}

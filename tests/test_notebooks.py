@@ -139,7 +139,13 @@ def test_runs_group_by_method_and_seed_with_a_band(tmp_path):
         shutil.copy(shipped / "metrics.csv", run / "metrics.csv")
         config = json.loads((shipped / "config.json").read_text())
         (run / "config.json").write_text(json.dumps({**config, "seed": seed}))
+    finetune = tmp_path / "skill1_finetune"
+    finetune.mkdir()
+    shutil.copy(shipped / "metrics.csv", finetune / "metrics.csv")
+    (finetune / "config.json").write_text(json.dumps({**config, "seed": 0, "init_from": "elsewhere"}))
     runs = [analysis.load_run(d) for d in analysis.find_runs([str(tmp_path)])]
+    runs, finetunes = analysis.split_finetunes(runs)
+    assert [r.path for r in finetunes] == [str(finetune)]
     groups = analysis.group_runs(runs)
     assert list(groups) == ["skill model 1"]
     (method, seeds), = groups["skill model 1"].items()
