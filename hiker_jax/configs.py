@@ -32,6 +32,10 @@ class TrainConfig:
     noise_cm: float = 0.5
     backend: str = "auto"  # auto: "mjx" on an accelerator, "mujoco" (C MuJoCo) on CPU
     robot: str = "hand"  # "hand" (floating) or "panda" (the same hand on a Franka arm, envs/lab/panda.py)
+    # Skill episodes: a start bank of scenes the long-horizon chain played
+    # (python -m envs.lab.start_bank); this share of episodes starts from it. "" = placed only.
+    start_bank: str = ""
+    played_start_fraction: float = 0.5
     init_from: str = ""  # fine-tuning: a run dir (its latest checkpoint's learned parts) or an exported policy (its actor)
     demos: str = DEFAULT_DEMOS["skill1"]
     # --- hierarchy (planner configs only; see hiker_jax/hierarchy.py) -------------------
@@ -304,6 +308,10 @@ def validate(config: TrainConfig) -> None:
         raise ConfigError(f"backend={config.backend!r}; valid: {', '.join(BACKENDS)}")
     if config.robot not in ROBOTS:
         raise ConfigError(f"robot={config.robot!r}; valid: {', '.join(ROBOTS)}")
+    if config.start_bank and config.is_planner:
+        raise ConfigError("start_bank is for skill runs; a planner's long-horizon episodes play their own starts")
+    if not 0.0 <= config.played_start_fraction <= 1.0:
+        raise ConfigError(f"played_start_fraction={config.played_start_fraction} must lie in [0, 1]")
     positive = ("cpu_num_envs", "unroll_length", "num_minibatches", "num_epochs",
                 "total_env_steps", "log_every_iterations", "checkpoint_every_iterations",
                 "keep_checkpoints")

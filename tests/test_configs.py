@@ -72,11 +72,23 @@ def test_bad_input_raises_one_line_config_error(fn, arg, expected):
     ({"actor_network": "transformer"}, "valid: dykan, dykan_no_dyt"),
     ({"backend": "gpu"}, "valid: auto, mjx, mujoco"),
     ({"unroll_length": 0}, "must be a positive integer"),
+    ({"played_start_fraction": 1.5}, "must lie in [0, 1]"),
 ])
 def test_bad_values_are_rejected(overrides, expected):
     with pytest.raises(configs.ConfigError, match=None) as e:
         configs.with_overrides(configs.get("skill1"), overrides)
     assert expected in str(e.value)
+
+
+def test_start_bank_is_for_skill_runs_and_a_missing_one_names_the_command(tmp_path):
+    from hiker_jax.rl.loop import make_lab_env
+
+    with pytest.raises(configs.ConfigError, match="start_bank is for skill runs"):
+        configs.with_overrides(configs.get("planner"), {"start_bank": "bank.npz"})
+    missing = str(tmp_path / "bank.npz")
+    config = configs.with_overrides(configs.get("skill2"), {"start_bank": missing, "backend": "mujoco"})
+    with pytest.raises(FileNotFoundError, match="python -m envs.lab.start_bank"):
+        make_lab_env(config)
 
 
 def test_batch_must_split():

@@ -97,7 +97,9 @@ class LabEnv(Env):
   obs_layout (name -> slice of S), targets (names of the 11 targets of S), timing,
   control, thresholds, max_steps (episode cap in env steps), control_dt, scene,
   subtasks (skill episodes) or cases (long horizon; case = cases[0] when it is one case,
-  else None), noise_cm (the default level), long_horizon, robot ("hand" or "panda").
+  else None), noise_cm (the default level), long_horizon, robot ("hand" or "panda"),
+  start_bank (start_bank.StartBank or None: skill episodes start from its played scenes
+  with probability played_start_fraction, else from placed ones).
   """
 
   def __init__(
@@ -112,6 +114,8 @@ class LabEnv(Env):
       thresholds: LabThresholds = LabThresholds(),
       nthread: Optional[int] = None,
       robot: str = "hand",
+      start_bank=None,
+      played_start_fraction: float = 0.5,
   ):
     if robot not in ROBOTS:
       raise ValueError(f"unknown robot {robot!r}; valid robots: {', '.join(ROBOTS)}")
@@ -145,6 +149,13 @@ class LabEnv(Env):
         raise ValueError(f"subtasks {bad} invalid; valid subtasks are 1..7 {tasks.SUBTASKS}")
       if len(set(subtasks)) != len(subtasks):
         raise ValueError(f"subtasks {subtasks} has duplicates; give each of 1..7 at most once")
+    if start_bank is not None:
+      if cases is not None:
+        raise ValueError("start_bank is for skill episodes (subtasks=); long-horizon episodes play their starts")
+      if not 0.0 <= played_start_fraction <= 1.0:
+        raise ValueError(f"played_start_fraction must lie in [0, 1], got {played_start_fraction!r}")
+    self.start_bank = start_bank  # start_bank.StartBank of played starts, or None
+    self.played_start_fraction = float(played_start_fraction)
     self.subtasks = subtasks
     self.cases = cases
     self.case = cases[0] if cases is not None and len(cases) == 1 else None
@@ -152,6 +163,9 @@ class LabEnv(Env):
     self.timing, self.control, self.thresholds = timing, control, thresholds
     self.robot = robot
     self.scene = load_scene(timing, control, robot)
+    if start_bank is not None and start_bank.qpos.shape[1:] != self.scene.qpos0.shape:
+      raise ValueError(f"the start bank's qpos has {start_bank.qpos.shape[1]} entries, robot {robot!r}'s "
+                       f"scene {self.scene.qpos0.shape[0]}: record it with this robot")
     self.physics = make_physics(self.scene, backend, nthread=nthread)
     self._backend = backend
     self.long_horizon = cases is not None
@@ -217,15 +231,23 @@ class LabEnv(Env):
       subtask = jax.random.choice(k_sub, jnp.asarray(self.subtasks, jnp.int32))
       spec = jnp.asarray(cases_mod.SUBTASK_STARTS)[subtask - 1]
     qpos = build_qpos(self.scene, self.thresholds, spec, k_scene)
+    played = jnp.bool_(False)
+    if self.start_bank is not None and not self.long_horizon:
+      # a share of the episodes starts from a scene the chain played (start_bank.py)
+      k_pick, k_use = jax.random.split(jax.random.fold_in(k_scene, 1))
+      bank_qpos, bank_home, available = self.start_bank.sample(subtask, k_pick)
+      played = available & (jax.random.uniform(k_use) < self.played_start_fraction)
+      qpos = jnp.where(played, bank_qpos, qpos)
     phys = self.physics.init(qpos)
     f = tasks.facts(self.scene, self.thresholds, phys.view)
+    start = jnp.where(played, bank_home, f.grip) if self.start_bank is not None and not self.long_horizon else f.grip
     target = tasks.approach_target(self.scene, f, subtask)
     obj, goal, _ = tasks.object_and_goal(self.scene, f, subtask)
     ep = EpisodeState(
         subtask=subtask,
         steps=jnp.int32(0),
         closed=jnp.float32(0.0),
-        start=f.grip,
+        start=start,
         approach_d0=jnp.linalg.norm(target - f.grip),
         object_d0=jnp.linalg.norm(goal - obj),
         home_d_at_goal=jnp.float32(1.0),

@@ -27,7 +27,7 @@ def mixed_reset(envs: Sequence) -> Callable[[jax.Array, jax.Array], object]:
 
 
 def make_rollout(env, policy: ScriptedPolicy, steps: Optional[int] = None, record: bool = False,
-                 reset: Optional[Callable[[jax.Array], object]] = None
+                 reset: Optional[Callable[[jax.Array], object]] = None, record_starts: bool = False
                  ) -> Callable[[jax.Array], dict]:
   """Returns run(keys (n, 2)) -> dict, jitted:
     success (n,) bool    the episode met its goal (env metrics["success"])
@@ -40,6 +40,10 @@ def make_rollout(env, policy: ScriptedPolicy, steps: Optional[int] = None, recor
     pointer (T, n) int32           info["subtask"] of that step (long horizon: the scene's
                                    progress; skill episodes: the episode's subtask)
     valid (T, n) bool              t < length
+  and with record_starts=True (long horizon; start_bank.py's played starts):
+    start_qpos (n, 8, nq) float32  qpos at the first step the pointer reached m (row m)
+    start_taken (n, 8) bool        row m was reached after the episode's first pointer
+    start_home (n, 3) float32      the episode's gripper start ("home" in S)
   steps defaults to env.max_steps (the episode cap). The loop is a lax.while_loop that
   stops early once every world is done (same result as running to the cap).
   reset: keys (n, 2) -> batched start State (default vmap(env.reset)); env.step steps it."""
@@ -59,6 +63,10 @@ def make_rollout(env, policy: ScriptedPolicy, steps: Optional[int] = None, recor
                  action=jnp.zeros((steps, n, env.action_size), jnp.float32),
                  manip=jnp.zeros((steps, n), jnp.int32), pointer=jnp.zeros((steps, n), jnp.int32),
                  valid=jnp.zeros((steps, n), bool))
+    if record_starts:
+      nq = state.pipeline_state.physics.view.qpos.shape[-1]
+      rec = dict(rec or {}, start_qpos=jnp.zeros((n, 8, nq), jnp.float32),
+                 start_taken=jnp.zeros((n, 8), bool))
     carry0 = (jnp.int32(0), state, es, jnp.zeros(n, bool), jnp.zeros(n, bool), jnp.zeros(n, jnp.int32), rec)
 
     def cond(carry):
@@ -72,11 +80,18 @@ def make_rollout(env, policy: ScriptedPolicy, steps: Optional[int] = None, recor
       keep = lambda old, new: jnp.where(done.reshape(done.shape + (1,) * (new.ndim - 1)), old, new)
       if record:
         live = ~done
-        rec = dict(obs=rec["obs"].at[t].set(jnp.where(live[:, None], state.obs, 0.0)),
+        rec = dict(rec, obs=rec["obs"].at[t].set(jnp.where(live[:, None], state.obs, 0.0)),
                    action=rec["action"].at[t].set(jnp.where(live[:, None], action, 0.0)),
                    manip=rec["manip"].at[t].set(jnp.where(live, manip, 0)),
                    pointer=rec["pointer"].at[t].set(jnp.where(live, state.info["subtask"], 0)),
                    valid=rec["valid"].at[t].set(live))
+      if record_starts:  # the first scene of each manipulation the pointer moves on to
+        pointer = nxt.info["subtask"]
+        moved = ~done & (pointer != state.info["subtask"])
+        new = jax.nn.one_hot(pointer, 8, dtype=bool) & ~rec["start_taken"] & moved[:, None]
+        qpos = nxt.pipeline_state.physics.view.qpos
+        rec = dict(rec, start_taken=rec["start_taken"] | new,
+                   start_qpos=jnp.where(new[..., None], qpos[:, None, :], rec["start_qpos"]))
       state = jax.tree.map(keep, state, nxt)
       es = jax.tree.map(keep, es, es_next)
       success = success | (~done & (nxt.metrics["success"] > 0))
@@ -87,7 +102,10 @@ def make_rollout(env, policy: ScriptedPolicy, steps: Optional[int] = None, recor
     t, state, es, done, success, length, rec = jax.lax.while_loop(cond, body, carry0)
     out = dict(success=success, length=length, subtask=carry0[1].info["subtask"])
     if record:
-      out.update(rec)
+      out.update({k: v for k, v in rec.items() if not k.startswith("start_")})
+    if record_starts:
+      out.update(start_qpos=rec["start_qpos"], start_taken=rec["start_taken"],
+                 start_home=carry0[1].pipeline_state.episode.start)
     return out
 
   return jax.jit(run)

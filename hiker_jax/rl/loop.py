@@ -66,9 +66,16 @@ def make_lab_env(config: configs.TrainConfig):
 
         return hierarchy.make_planner_env(config)
     from envs.lab import LabEnv
+    from envs.lab.start_bank import StartBank, StartBankError
 
+    bank = None
+    if config.start_bank:
+        try:
+            bank = StartBank.load(config.start_bank)
+        except StartBankError as e:
+            raise FileNotFoundError(str(e)) from None
     return LabEnv(subtasks=tuple(config.subtasks), noise_cm=config.noise_cm, backend=config.backend,
-                  robot=config.robot)
+                  robot=config.robot, start_bank=bank, played_start_fraction=config.played_start_fraction)
 
 
 def load_lab_demos(config: configs.TrainConfig) -> Demonstrations:

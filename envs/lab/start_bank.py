@@ -1,0 +1,157 @@
+"""Played starts: skill episodes that begin where the long-horizon chain leaves the scene.
+
+Skill episodes normally start from placed scenes (starts.py): the earlier manipulations'
+results put in exactly (the vial upright in its hole, the rack square on its pad). In the
+hierarchy a skill starts from what the previous manipulation left, which is never exact,
+and the evaluations show it: HIKER's skills fail a manipulation 2-4x as often when it
+follows another one as when it starts the case (RESULTS.md, "Where the long-horizon
+episodes end"). A start bank holds such played scenes, recorded from the long-horizon
+scripted expert, so skill training can start a share of its episodes from them:
+
+    python -m envs.lab.start_bank --episodes 200 --noise 0.5 1.0 1.5 2.0 --out runs/starts/expert.npz
+    env = LabEnv(subtasks=(2, 4, 6), start_bank=StartBank.load(path), played_start_fraction=0.5)
+
+Each entry is the scene at the first step of a long-horizon episode in which the scene's
+progress pointer reaches manipulation m (m = 2..7; manipulation 1 always starts a case):
+  qpos     (N, nq) float32  the true configuration then (velocities are not kept: a
+                            played start begins at rest, as placed starts do)
+  home     (N, 3)  float32  the long-horizon episode's start of the gripper, which S
+                            shows as "home" and to which the case must return
+  subtask  (N,)    int32    m
+`StartBank.sample` picks an entry of a given manipulation uniformly, inside jit.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import sys
+import time
+from typing import Optional, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+MANIPULATIONS = 8  # pointer values 0..7 index the per-manipulation tables (0 unused)
+
+
+class StartBankError(ValueError):
+  """A missing or malformed start-bank file; the message names the path and the fix."""
+
+
+@dataclasses.dataclass(frozen=True)
+class StartBank:
+  qpos: np.ndarray  # (N, nq) float32
+  home: np.ndarray  # (N, 3) float32
+  subtask: np.ndarray  # (N,) int32, 2..7
+  meta: dict = dataclasses.field(default_factory=dict, compare=False)
+
+  def __post_init__(self):
+    n = len(self.subtask)
+    if self.qpos.ndim != 2 or self.qpos.shape[0] != n or self.home.shape != (n, 3):
+      raise StartBankError(f"start bank arrays disagree: qpos {self.qpos.shape}, home "
+                           f"{self.home.shape}, subtask {self.subtask.shape}")
+    if n and (self.subtask.min() < 2 or self.subtask.max() > 7):
+      raise StartBankError(f"start bank subtasks must lie in 2..7, got {sorted(set(self.subtask.tolist()))}")
+
+  def __len__(self) -> int:
+    return len(self.subtask)
+
+  def counts(self) -> dict[int, int]:
+    """{manipulation: entries}."""
+    return {m: int((self.subtask == m).sum()) for m in range(2, 8)}
+
+  # ------------------------------------------------------------------ sampling (jit)
+  def sample(self, subtask: jax.Array, key: jax.Array):
+    """subtask () int32 -> (qpos (nq,), home (3,), available () bool): a uniform entry
+    of that manipulation; available is False (and the arrays are row 0's) when the bank
+    has none."""
+    order = np.argsort(self.subtask, kind="stable")
+    counts = np.bincount(self.subtask, minlength=MANIPULATIONS)[:MANIPULATIONS]
+    offsets = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    qpos, home = jnp.asarray(self.qpos[order]), jnp.asarray(self.home[order])
+    count = jnp.asarray(counts, jnp.int32)[subtask]
+    pick = jax.random.randint(key, (), 0, jnp.maximum(count, 1))
+    row = jnp.where(count > 0, jnp.asarray(offsets, jnp.int32)[subtask] + pick, 0)
+    return qpos[row], home[row], count > 0
+
+  # ------------------------------------------------------------------ file
+  def save(self, path: str) -> None:
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    tmp = path + ".tmp.npz"
+    np.savez_compressed(tmp, qpos=self.qpos.astype(np.float32), home=self.home.astype(np.float32),
+                        subtask=self.subtask.astype(np.int32), meta_json=np.asarray(json.dumps(self.meta)))
+    os.replace(tmp, path)
+
+  @classmethod
+  def load(cls, path: str) -> "StartBank":
+    make = "python -m envs.lab.start_bank --out " + path
+    if not os.path.exists(path):
+      raise StartBankError(f"start bank {path!r} not found; make it with: {make}")
+    try:
+      with np.load(path, allow_pickle=False) as f:
+        bank = cls(qpos=np.asarray(f["qpos"], np.float32), home=np.asarray(f["home"], np.float32),
+                   subtask=np.asarray(f["subtask"], np.int32), meta=json.loads(str(f["meta_json"])))
+    except (KeyError, ValueError, OSError) as e:
+      raise StartBankError(f"start bank {path!r} is malformed ({e}); remake it with: {make}") from None
+    return bank
+
+
+# ---------------------------------------------------------------------- recording
+def record(env, episodes: int, key: jax.Array, noise_levels: Sequence[float] = (0.5,),
+           successful_only: bool = True) -> StartBank:
+  """Play `episodes` long-horizon expert episodes per noise level on `env` (a LabEnv with
+  case= or cases=) and keep, per episode, the scene at the first step the pointer reaches
+  each manipulation after the one it started at. successful_only: keep entries of episodes
+  the expert finished only (a failed episode's later scenes may be half-done)."""
+  from envs.lab.experts import scripted_policy
+  from envs.lab.experts_rollout import make_rollout
+
+  if not env.long_horizon:
+    raise ValueError("record needs a long-horizon LabEnv (case= or cases=)")
+  policy = scripted_policy(env)
+  qpos, home, subtask = [], [], []
+  for i, noise in enumerate(noise_levels):
+    reset = jax.vmap(lambda k, lvl=float(noise): env.reset_to(k, noise_cm=lvl))
+    run = make_rollout(env, policy, reset=reset, record_starts=True)
+    out = jax.device_get(run(jax.random.split(jax.random.fold_in(key, i), episodes)))
+    taken = out["start_taken"]  # (n, 8) bool
+    if successful_only:
+      taken = taken & out["success"][:, None]
+    worlds, manip = np.nonzero(taken)
+    qpos.append(out["start_qpos"][worlds, manip])
+    home.append(out["start_home"][worlds])
+    subtask.append(manip.astype(np.int32))
+  return StartBank(qpos=np.concatenate(qpos).astype(np.float32), home=np.concatenate(home).astype(np.float32),
+                   subtask=np.concatenate(subtask).astype(np.int32))
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+  p = argparse.ArgumentParser(prog="python -m envs.lab.start_bank", description=__doc__.split("\n\n")[0])
+  p.add_argument("--cases", type=int, nargs="+", default=[7], help="long-horizon cases played (default 7)")
+  p.add_argument("--episodes", type=int, default=200, help="episodes per noise level")
+  p.add_argument("--noise", type=float, nargs="+", default=[0.5], metavar="CM")
+  p.add_argument("--backend", choices=("auto", "mjx", "mujoco"), default="auto")
+  p.add_argument("--seed", type=int, default=0)
+  p.add_argument("--out", required=True)
+  a = p.parse_args(argv)
+  if a.episodes < 1 or any(n < 0 for n in a.noise):
+    p.error("--episodes must be >= 1 and --noise >= 0")
+  from envs.lab import LabEnv
+
+  backend = a.backend if a.backend != "auto" else ("mjx" if jax.default_backend() != "cpu" else "mujoco")
+  env = LabEnv(cases=tuple(a.cases), backend=backend)
+  t0 = time.perf_counter()
+  bank = record(env, a.episodes, jax.random.PRNGKey(a.seed), a.noise)
+  meta = dict(cases=a.cases, episodes=a.episodes, noise_cm=a.noise, seed=a.seed, backend=backend,
+              command="python -m envs.lab.start_bank " + " ".join(sys.argv[1:] if argv is None else argv))
+  bank = dataclasses.replace(bank, meta=meta)
+  bank.save(a.out)
+  print(f"wrote {a.out}: {len(bank)} played starts {bank.counts()} in {time.perf_counter() - t0:.0f} s")
+  return 0
+
+
+if __name__ == "__main__":
+  sys.exit(main())

@@ -1,0 +1,68 @@
+"""Played starts (envs/lab/start_bank.py): scenes the long-horizon expert leaves, recorded
+on C MuJoCo, restore as skill-episode starts that are what they claim to be."""
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from envs.lab import LabEnv, tasks
+from envs.lab.experts import scripted_policy
+from envs.lab.experts_rollout import make_rollout
+from envs.lab.start_bank import StartBank, StartBankError, record
+
+
+@pytest.fixture(scope="module")
+def bank():
+    return record(LabEnv(case=7, backend="mujoco"), episodes=2, key=jax.random.PRNGKey(0), noise_levels=(0.5, 2.0))
+
+
+def test_bank_holds_each_later_manipulation_and_its_scene_is_at_that_manipulation(bank):
+    """Two case-7 episodes per level, all finished by the expert: one entry per episode for
+    each of manipulations 2..7, and each entry's scene has the lab's progress pointer at
+    its manipulation (everything before it done, it not)."""
+    assert bank.counts() == {m: 4 for m in range(2, 8)}
+    lh = LabEnv(case=7, backend="mujoco")
+    for qpos, m in zip(bank.qpos, bank.subtask):
+        f = tasks.facts(lh.scene, lh.thresholds, lh.physics.init(jnp.asarray(qpos)).view)
+        pointer = lh._advance(jnp.int32(1), tasks.predicates(lh.scene, lh.thresholds, f), jnp.float32(0))
+        assert int(pointer) == m
+
+
+def test_skill_episodes_start_from_the_bank_and_the_expert_solves_them(bank):
+    env = LabEnv(subtasks=(2, 4, 6), backend="mujoco", start_bank=bank, played_start_fraction=1.0)
+    keys = jax.random.split(jax.random.PRNGKey(3), 6)
+    state = jax.jit(jax.vmap(env.reset))(keys)
+    qpos = np.asarray(state.pipeline_state.physics.view.qpos)
+    home = np.asarray(state.pipeline_state.episode.start)
+    for q, h, m in zip(qpos, home, np.asarray(state.info["subtask"])):
+        rows = np.flatnonzero((bank.subtask == m) & np.all(bank.qpos == q, axis=1))
+        assert rows.size, f"manipulation {m}: start not in the bank"
+        np.testing.assert_array_equal(h, bank.home[rows[0]])  # home is the chain's, not where the hand is
+    out = make_rollout(env, scripted_policy(env))(keys)
+    assert np.all(np.asarray(out["success"])), np.asarray(out["subtask"])
+
+
+def test_fraction_zero_is_the_placed_start_bit_for_bit(bank):
+    keys = jax.random.split(jax.random.PRNGKey(4), 4)
+    placed = jax.vmap(LabEnv(subtasks=(1, 3, 5, 7), backend="mujoco").reset)(keys)
+    banked = jax.vmap(LabEnv(subtasks=(1, 3, 5, 7), backend="mujoco", start_bank=bank,
+                             played_start_fraction=0.0).reset)(keys)
+    for a, b in zip(jax.tree.leaves(placed), jax.tree.leaves(banked)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+def test_file_round_trip_and_clear_errors(bank, tmp_path):
+    path = str(tmp_path / "bank.npz")
+    dataclasses.replace(bank, meta={"note": "test"}).save(path)
+    back = StartBank.load(path)
+    np.testing.assert_array_equal(back.qpos, bank.qpos)
+    np.testing.assert_array_equal(back.subtask, bank.subtask)
+    assert back.meta == {"note": "test"}
+    with pytest.raises(StartBankError, match="python -m envs.lab.start_bank"):
+        StartBank.load(str(tmp_path / "missing.npz"))
+    with pytest.raises(ValueError, match="skill episodes"):
+        LabEnv(case=7, backend="mujoco", start_bank=bank)
+    with pytest.raises(ValueError, match="played_start_fraction"):
+        LabEnv(subtasks=(2,), backend="mujoco", start_bank=bank, played_start_fraction=1.5)
