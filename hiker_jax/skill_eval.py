@@ -7,6 +7,10 @@ subtasks[i % K]) with per-world done masking (envs.lab.experts_rollout.make_roll
 bench/experts.py for the same seed and noise, so a skill meets the expert's episodes.
 
     python -m hiker_jax.skill_eval --policy runs/skill1_seed0 --noise 0.5 --episodes 1000
+    python -m hiker_jax.skill_eval --policy runs/skill1_seed0 --start-bank runs/starts/expert.npz
+
+--start-bank: every episode starts from a played scene of that bank (envs/lab/start_bank.py:
+what the long-horizon chain leaves), not a placed one; manipulation 1 has none and is left out.
 """
 from __future__ import annotations
 
@@ -35,13 +39,15 @@ class MeanActor:
 
 
 def evaluate_skill(policy, subtasks: Sequence[int], noise_cm: float, episodes: int, backend: str,
-                   seed: int = 0, max_decisions: Optional[int] = None) -> dict:
-    """{subtask: {"episodes", "success", "mean_decisions"}} plus "_wall_s" and "_compile_s"."""
+                   seed: int = 0, max_decisions: Optional[int] = None, start_bank=None) -> dict:
+    """{subtask: {"episodes", "success", "mean_decisions"}} plus "_wall_s" and "_compile_s".
+    start_bank: a start_bank.StartBank every episode starts from (None: placed starts)."""
     from envs.lab import LabEnv
     from envs.lab.experts_rollout import rollout_cells
 
     subtasks = tuple(int(s) for s in subtasks)
-    envs = [LabEnv(subtasks=(s,), noise_cm=noise_cm, backend=backend) for s in subtasks]
+    played = dict(start_bank=start_bank, played_start_fraction=1.0) if start_bank is not None else {}
+    envs = [LabEnv(subtasks=(s,), noise_cm=noise_cm, backend=backend, **played) for s in subtasks]
     key = jax.random.fold_in(jax.random.PRNGKey(seed), int(noise_cm * 100))
     r = rollout_cells(envs, MeanActor(policy), episodes, key, steps=max_decisions)
     cells = {s: {k: c[k] for k in ("episodes", "success", "mean_decisions")}
@@ -63,6 +69,8 @@ def main(argv=None) -> int:
     p.add_argument("--json", default=None, help="write the results here")
     p.add_argument("--checkpoint", type=int, default=None,
                    help="a run directory's iteration to evaluate (default: its latest)")
+    p.add_argument("--start-bank", default=None, metavar="FILE",
+                   help="start every episode from this bank's played scenes (python -m envs.lab.start_bank)")
     args = p.parse_args(argv)
     if any(n < 0 for n in args.noise):
         p.error(f"--noise must be >= 0 cm, got {args.noise}")
@@ -75,13 +83,28 @@ def main(argv=None) -> int:
     subtasks = tuple(args.subtasks or policy.config.subtasks)
     if any(s < 1 or s > 7 for s in subtasks):
         p.error(f"--subtasks must be in 1..7, got {list(subtasks)}")
+    bank = None
+    if args.start_bank:
+        from envs.lab.start_bank import StartBank, StartBankError
+
+        try:
+            bank = StartBank.load(args.start_bank)
+        except StartBankError as e:
+            p.error(str(e))
+        none = [s for s in subtasks if bank.counts().get(s, 0) == 0]
+        if none:
+            print(f"no played starts of manipulation(s) {none} in {args.start_bank}: left out")
+        subtasks = tuple(s for s in subtasks if s not in none)
+        if not subtasks:
+            p.error(f"{args.start_bank} has no played starts of the manipulations asked for")
     backend = args.backend if args.backend != "auto" else ("mjx" if jax.default_backend() != "cpu" else "mujoco")
     results = {}
-    print(f"{policy.config.name} ({args.policy}), deterministic, {args.episodes} episodes per cell, "
+    starts = f"played starts from {args.start_bank}" if bank is not None else "placed starts"
+    print(f"{policy.config.name} ({args.policy}), deterministic, {args.episodes} episodes per cell, {starts}, "
           f"backend {backend} on {jax.devices()[0].device_kind}")
     print("noise_cm " + " ".join(f"{s:>8d}" for s in subtasks) + "   wall_s")
     for noise in args.noise:
-        cells = evaluate_skill(policy, subtasks, noise, args.episodes, backend, args.seed)
+        cells = evaluate_skill(policy, subtasks, noise, args.episodes, backend, args.seed, start_bank=bank)
         results[str(noise)] = {str(k): v for k, v in cells.items()}
         print(f"{noise:8.1f} " + " ".join(f"{100 * cells[s]['success']:7.1f}%" for s in subtasks)
               + f"   {cells['_wall_s']:.1f}", flush=True)
@@ -89,6 +112,7 @@ def main(argv=None) -> int:
         with open(args.json, "w") as f:
             json.dump(dict(policy=args.policy, config=policy.config.name, episodes=args.episodes,
                            backend=backend, device=jax.devices()[0].device_kind, seed=args.seed,
+                           start_bank=args.start_bank,
                            step=policy.step, results=results), f, indent=2)
     return 0
 

@@ -66,3 +66,18 @@ def test_file_round_trip_and_clear_errors(bank, tmp_path):
         LabEnv(case=7, backend="mujoco", start_bank=bank)
     with pytest.raises(ValueError, match="played_start_fraction"):
         LabEnv(subtasks=(2,), backend="mujoco", start_bank=bank, played_start_fraction=1.5)
+
+
+def test_skill_eval_from_played_starts_leaves_out_manipulation_1(bank, tmp_path, capsys):
+    import json
+
+    from hiker_jax import skill_eval
+
+    path, out = str(tmp_path / "bank.npz"), str(tmp_path / "eval.json")
+    bank.save(path)
+    assert skill_eval.main(["--policy", "hiker_jax/checkpoints/hiker/skill1", "--episodes", "2", "--backend",
+                            "mujoco", "--start-bank", path, "--json", out]) == 0
+    assert "manipulation(s) [1]" in capsys.readouterr().out
+    result = json.load(open(out))
+    assert result["start_bank"] == path
+    assert sorted(k for k in result["results"]["0.5"] if not k.startswith("_")) == ["3", "5", "7"]
