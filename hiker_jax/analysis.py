@@ -135,6 +135,26 @@ def load_evaluation(path: str):
     return {k: v for k, v in data.items() if k != "cells"}, cells
 
 
+def failures_by_position(cells, method: Optional[str] = None) -> dict[int, dict[str, tuple[int, int]]]:
+    """How often each manipulation fails when it starts its case (a placed scene) and when
+    it follows other manipulations (the scene they left), from the cells' stopped_at:
+    {manipulation: {"first": (failed, reached), "after": (failed, reached)}}, summed over
+    the cells (of `method` if given). Case c plays manipulations 8-c..7; an episode reaches
+    m unless it stopped before m."""
+    out = {m: {"first": (0, 0), "after": (0, 0)} for m in range(1, 8)}
+    for c in cells:
+        if method is not None and c.method != method:
+            continue
+        stopped = {int(k): v for k, v in (c.stopped_at or {}).items()}
+        first, reached = 8 - c.case, c.episodes
+        for m in range(first, 8):
+            where = "first" if m == first else "after"
+            failed, seen = out[m][where]
+            out[m][where] = (failed + stopped.get(m, 0), seen + reached)
+            reached -= stopped.get(m, 0)
+    return out
+
+
 def load_skill_eval(path: str) -> tuple[dict, dict[str, dict[int, float]]]:
     """hiker_jax.skill_eval's --json: (meta, {"<noise> cm": {manipulation: success in [0, 1]}})."""
     with open(path) as f:

@@ -223,3 +223,17 @@ def test_shipped_hierarchies_load_and_act(method, skills, network):
     for skill in h.skills:
         a = np.asarray(skill.mean(obs))
         assert a.shape == (8, 4) and np.all(np.isfinite(a))
+
+
+def test_failures_by_position_counts_who_reached_each_manipulation():
+    from hiker_jax import analysis
+    from hiker_jax.evaluation import CellResult
+
+    fields = dict(method="hiker", noise_cm=0.5, successes=7, mean_success_steps=None, group_wall_s=0.0, seed=0)
+    cells = [CellResult(case=3, episodes=10, stopped_at={"5": 2, "6": 1}, **fields),
+             CellResult(case=1, episodes=10, stopped_at={}, **fields),
+             CellResult(case=3, episodes=10, stopped_at={"5": 9}, **{**fields, "method": "roman"})]
+    table = analysis.failures_by_position(cells, method="hiker")
+    assert table[5] == {"first": (2, 10), "after": (0, 0)}
+    assert table[6] == {"first": (0, 0), "after": (1, 8)}
+    assert table[7] == {"first": (0, 10), "after": (0, 7)}  # case 1 starts at 7, case 3 reaches it
