@@ -231,8 +231,7 @@ class LabEnv(Env):
       subtask = jax.random.choice(k_sub, jnp.asarray(self.subtasks, jnp.int32))
       spec = jnp.asarray(cases_mod.SUBTASK_STARTS)[subtask - 1]
     qpos = build_qpos(self.scene, self.thresholds, spec, k_scene)
-    played = jnp.bool_(False)
-    if self.start_bank is not None and not self.long_horizon:
+    if self.start_bank is not None:  # (skill episodes only: the constructor checks)
       # a share of the episodes starts from a scene the chain played (start_bank.py)
       k_pick, k_use = jax.random.split(jax.random.fold_in(k_scene, 1))
       bank_qpos, bank_home, available = self.start_bank.sample(subtask, k_pick)
@@ -240,7 +239,8 @@ class LabEnv(Env):
       qpos = jnp.where(played, bank_qpos, qpos)
     phys = self.physics.init(qpos)
     f = tasks.facts(self.scene, self.thresholds, phys.view)
-    start = jnp.where(played, bank_home, f.grip) if self.start_bank is not None and not self.long_horizon else f.grip
+    # "home" of S: where the hand starts, or for a played start the chain's own start
+    start = f.grip if self.start_bank is None else jnp.where(played, bank_home, f.grip)
     target = tasks.approach_target(self.scene, f, subtask)
     obj, goal, _ = tasks.object_and_goal(self.scene, f, subtask)
     ep = EpisodeState(
