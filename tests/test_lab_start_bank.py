@@ -30,6 +30,22 @@ def test_bank_holds_each_later_manipulation_and_its_scene_is_at_that_manipulatio
         assert int(pointer) == m
 
 
+def test_one_program_for_all_levels_plays_each_level_as_alone(bank):
+    """record plays every noise level in one rollout, the level per-world data; its 2.0 cm
+    entries are those of a rollout at the constant level 2.0 from the same keys: the same
+    episodes and manipulations, the scenes equal up to float32 rounding (the two programs
+    fuse the noise arithmetic differently: ~1e-7 m after hundreds of steps)."""
+    env = LabEnv(case=7, backend="mujoco")
+    reset = jax.vmap(lambda k: env.reset_to(k, noise_cm=2.0))
+    out = jax.device_get(make_rollout(env, scripted_policy(env), reset=reset, record_starts=True)(
+        jax.random.split(jax.random.fold_in(jax.random.PRNGKey(0), 1), 2)))
+    worlds, manip = np.nonzero(out["start_taken"] & out["success"][:, None])
+    alone = out["start_qpos"][worlds, manip]
+    np.testing.assert_allclose(bank.qpos[-len(alone):], alone, rtol=0, atol=1e-5)
+    np.testing.assert_array_equal(bank.subtask[-len(alone):], manip)
+    np.testing.assert_array_equal(bank.home[-len(alone):], out["start_home"][worlds])
+
+
 def test_skill_episodes_start_from_the_bank_and_the_expert_solves_them(bank):
     env = LabEnv(subtasks=(2, 4, 6), backend="mujoco", start_bank=bank, played_start_fraction=1.0)
     keys = jax.random.split(jax.random.PRNGKey(3), 6)

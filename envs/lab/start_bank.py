@@ -111,21 +111,25 @@ def record(env, episodes: int, key: jax.Array, noise_levels: Sequence[float] = (
 
   if not env.long_horizon:
     raise ValueError("record needs a long-horizon LabEnv (case= or cases=)")
+  from envs.lab import noise as noise_mod
+
   policy = scripted_policy(env)
-  qpos, home, subtask = [], [], []
-  for i, noise in enumerate(noise_levels):
-    reset = jax.vmap(lambda k, lvl=float(noise): env.reset_to(k, noise_cm=lvl))
-    run = make_rollout(env, policy, reset=reset, record_starts=True)
-    out = jax.device_get(run(jax.random.split(jax.random.fold_in(key, i), episodes)))
-    taken = out["start_taken"]  # (n, 8) bool
-    if successful_only:
-      taken = taken & out["success"][:, None]
-    worlds, manip = np.nonzero(taken)
-    qpos.append(out["start_qpos"][worlds, manip])
-    home.append(out["start_home"][worlds])
-    subtask.append(manip.astype(np.int32))
-  return StartBank(qpos=np.concatenate(qpos).astype(np.float32), home=np.concatenate(home).astype(np.float32),
-                   subtask=np.concatenate(subtask).astype(np.int32))
+  # One program for every level: the level is per-world data of the reset (a host-exact
+  # table row), so episode i of level j is the one a rollout of level j alone would play
+  # from key split(fold_in(key, j), episodes)[i].
+  table = noise_mod.levels(noise_levels)
+  keys = jnp.concatenate([jax.random.split(jax.random.fold_in(key, j), episodes)
+                          for j in range(len(noise_levels))])
+  level_of = jnp.repeat(jnp.arange(len(noise_levels), dtype=jnp.int32), episodes)
+  reset = jax.vmap(lambda k, j: env.reset_to(k, noise_cm=noise_mod.pick(table, j)))
+  run = make_rollout(env, policy, reset=lambda ks: reset(ks, level_of), record_starts=True)
+  out = jax.device_get(run(keys))
+  taken = out["start_taken"]  # (n, 8) bool
+  if successful_only:
+    taken = taken & out["success"][:, None]
+  worlds, manip = np.nonzero(taken)  # row-major: level, then episode, then manipulation
+  return StartBank(qpos=out["start_qpos"][worlds, manip].astype(np.float32),
+                   home=out["start_home"][worlds].astype(np.float32), subtask=manip.astype(np.int32))
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
