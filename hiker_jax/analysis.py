@@ -155,6 +155,39 @@ def failures_by_position(cells, method: Optional[str] = None) -> dict[int, dict[
     return out
 
 
+def start_shift(placed: np.ndarray, played: np.ndarray, names: Sequence[str], top: int = 8) -> list[dict]:
+    """How far the first states of played-start episodes lie from those of placed-start
+    ones, in the units the policy sees (both (N, D), already normalised by the policy's
+    own statistics): per entry of S, the mean of each set, the placed set's spread, and
+    shift = played mean - placed mean. The `top` entries of largest |shift|, largest first:
+    [{"name", "placed_mean", "placed_std", "played_mean", "played_std", "shift"}]."""
+    placed, played = np.asarray(placed, np.float64), np.asarray(played, np.float64)
+    if placed.ndim != 2 or played.ndim != 2 or placed.shape[1] != played.shape[1] or placed.shape[1] != len(names):
+        raise ValueError(f"start_shift needs two (N, D) arrays and D names, got {placed.shape}, "
+                         f"{played.shape} and {len(names)} names")
+    shift = played.mean(0) - placed.mean(0)
+    order = np.argsort(-np.abs(shift), kind="stable")[:top]
+    return [dict(name=names[j], placed_mean=float(placed[:, j].mean()), placed_std=float(placed[:, j].std()),
+                 played_mean=float(played[:, j].mean()), played_std=float(played[:, j].std()),
+                 shift=float(shift[j])) for j in order]
+
+
+def first_states(policy, subtask: int, episodes: int, start_bank=None, noise_cm: float = 0.5,
+                 backend: str = "mujoco", seed: int = 0) -> np.ndarray:
+    """The state S at the start of `episodes` skill episodes of `subtask`, normalised as
+    `policy` normalises its input: (episodes, D). start_bank: every episode starts from
+    one of its played scenes (None: placed starts, envs/lab/starts.py)."""
+    import jax
+
+    from envs.lab import LabEnv
+    from hiker_jax.rl import normalize
+
+    played = dict(start_bank=start_bank, played_start_fraction=1.0) if start_bank is not None else {}
+    env = LabEnv(subtasks=(int(subtask),), noise_cm=noise_cm, backend=backend, **played)
+    state = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(seed), episodes))
+    return np.asarray(normalize.normalize(policy.obs_stats, state.obs, policy.config.normalize_observations))
+
+
 def load_skill_eval(path: str) -> tuple[dict, dict[str, dict[int, float]]]:
     """hiker_jax.skill_eval's --json: (meta, {"<noise> cm": {manipulation: success in [0, 1]}})."""
     with open(path) as f:

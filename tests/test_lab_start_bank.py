@@ -97,3 +97,25 @@ def test_skill_eval_from_played_starts_leaves_out_manipulation_1(bank, tmp_path,
     result = json.load(open(out))
     assert result["start_bank"] == path
     assert sorted(k for k in result["results"]["0.5"] if not k.startswith("_")) == ["3", "5", "7"]
+
+
+def test_start_shift_finds_the_hand_away_from_home_in_played_starts(bank):
+    """Placed starts put the hand at home (S's home distance is the same in every episode);
+    a chain hands over wherever the last manipulation left the hand, so the played starts'
+    home distance lies above the placed one, and start_shift ranks entries by |shift|."""
+    from envs.lab.observation import OBS_LAYOUT, OBS_SIZE
+    from hiker_jax import analysis
+    from hiker_jax.policy_io import load_policy
+
+    policy = load_policy("hiker_jax/checkpoints/hiker/skill1")
+    placed = analysis.first_states(policy, 7, episodes=8)
+    played = analysis.first_states(policy, 7, episodes=8, start_bank=bank)
+    names = analysis.obs_names(OBS_LAYOUT, OBS_SIZE)
+    home = names.index("home.d")
+    assert np.ptp(placed[:, home]) < 1e-4 and played[:, home].min() > placed[:, home].max()
+    rows = analysis.start_shift(placed, played, names, top=OBS_SIZE)
+    assert [r["name"] for r in rows].index("home.d") < OBS_SIZE // 2
+    shifts = [abs(r["shift"]) for r in rows]
+    assert shifts == sorted(shifts, reverse=True)
+    with pytest.raises(ValueError, match="names"):
+        analysis.start_shift(placed, played, names[:-1])
