@@ -472,9 +472,17 @@ def format_progress(cells: Sequence[CellResult]) -> str:
     return "\n".join(lines)
 
 
+def format_json(meta: dict, cells: Sequence[dict]) -> str:
+    """The --json text: one line per key of meta, one line per cell (a few kB for a
+    28-cell table, readable, diff-friendly); json.loads gives {**meta, "cells": cells}."""
+    head = [f" {json.dumps(k)}: {json.dumps(v)}" for k, v in meta.items() if k != "cells"]
+    body = ",\n  ".join(json.dumps(c) for c in cells)
+    return "{\n" + ",\n".join(head + [f' "cells": [\n  {body}\n ]']) + "\n}\n"
+
+
 def write_json(cells: Sequence[CellResult], path: str, meta: dict) -> None:
     with open(path, "w") as f:
-        json.dump({**meta, "cells": [c.to_dict() for c in cells]}, f, indent=2)
+        f.write(format_json(meta, [c.to_dict() for c in cells]))
 
 
 def plot_heatmap(cells: Sequence[CellResult], path: str) -> None:
