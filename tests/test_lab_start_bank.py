@@ -119,3 +119,26 @@ def test_start_shift_finds_the_hand_away_from_home_in_played_starts(bank):
     assert shifts == sorted(shifts, reverse=True)
     with pytest.raises(ValueError, match="names"):
         analysis.start_shift(placed, played, names[:-1])
+
+
+def test_a_learned_hierarchy_records_its_own_handover_scenes(tmp_path, capsys):
+    """hiker_jax.hierarchy_starts: the shipped HIKER hierarchy plays case 7; every scene it
+    records has the lab's pointer at its manipulation, failed episodes count (so the earlier
+    manipulations have at least as many entries as the later ones), and the file says how
+    it was made."""
+    from hiker_jax import hierarchy_starts
+
+    path = str(tmp_path / "hiker.npz")
+    assert hierarchy_starts.main(["--method", "hiker", "--episodes", "3", "--noise", "0.5", "--backend", "mujoco",
+                                  "--out", path]) == 0
+    bank = StartBank.load(path)
+    counts = [bank.counts()[m] for m in range(2, 8)]
+    assert 1 <= counts[0] <= 3 and counts == sorted(counts, reverse=True)
+    assert bank.meta["method"] == "hiker" and "hierarchy_starts" in bank.meta["command"]
+    lh = LabEnv(case=7, backend="mujoco")
+    for qpos, m in zip(bank.qpos, bank.subtask):
+        f = tasks.facts(lh.scene, lh.thresholds, lh.physics.init(jnp.asarray(qpos)).view)
+        assert int(lh._advance(jnp.int32(1), tasks.predicates(lh.scene, lh.thresholds, f), jnp.float32(0))) == m
+    with pytest.raises(SystemExit):
+        hierarchy_starts.main(["--method", "hiker", "--checkpoint", str(tmp_path / "none"), "--out", path])
+    assert str(tmp_path / "none") in capsys.readouterr().err

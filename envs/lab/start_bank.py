@@ -101,11 +101,14 @@ class StartBank:
 
 # ---------------------------------------------------------------------- recording
 def record(env, episodes: int, key: jax.Array, noise_levels: Sequence[float] = (0.5,),
-           successful_only: bool = True) -> StartBank:
-  """Play `episodes` long-horizon expert episodes per noise level on `env` (a LabEnv with
-  case= or cases=) and keep, per episode, the scene at the first step the pointer reaches
-  each manipulation after the one it started at. successful_only: keep entries of episodes
-  the expert finished only (a failed episode's later scenes may be half-done)."""
+           successful_only: bool = True, policy=None, step_env=None) -> StartBank:
+  """Play `episodes` long-horizon episodes per noise level on `env` (a LabEnv with case= or
+  cases=) and keep, per episode, the scene at the first step the pointer reaches each
+  manipulation after the one it started at. successful_only: keep entries of episodes
+  that finished only (a failed episode's later scenes may be half-done).
+  policy: who plays, in experts_rollout.make_rollout's init / act interface (default the
+  scripted expert); step_env: the env its actions step (default env; a learned hierarchy
+  passes the wrapper that turns its planner's output into the hand's action)."""
   from envs.lab.experts import scripted_policy
   from envs.lab.experts_rollout import make_rollout
 
@@ -113,7 +116,8 @@ def record(env, episodes: int, key: jax.Array, noise_levels: Sequence[float] = (
     raise ValueError("record needs a long-horizon LabEnv (case= or cases=)")
   from envs.lab import noise as noise_mod
 
-  policy = scripted_policy(env)
+  policy = scripted_policy(env) if policy is None else policy
+  step_env = env if step_env is None else step_env
   # One program for every level: the level is per-world data of the reset (a host-exact
   # table row), so episode i of level j is the one a rollout of level j alone would play
   # from key split(fold_in(key, j), episodes)[i].
@@ -122,7 +126,7 @@ def record(env, episodes: int, key: jax.Array, noise_levels: Sequence[float] = (
                           for j in range(len(noise_levels))])
   level_of = jnp.repeat(jnp.arange(len(noise_levels), dtype=jnp.int32), episodes)
   reset = jax.vmap(lambda k, j: env.reset_to(k, noise_cm=noise_mod.pick(table, j)))
-  run = make_rollout(env, policy, reset=lambda ks: reset(ks, level_of), record_starts=True)
+  run = make_rollout(step_env, policy, reset=lambda ks: reset(ks, level_of), record_starts=True)
   out = jax.device_get(run(keys))
   taken = out["start_taken"]  # (n, 8) bool
   if successful_only:

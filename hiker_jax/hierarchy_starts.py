@@ -1,0 +1,80 @@
+"""Played starts from a learned hierarchy: the scenes HIKER's (or ROMAN's) own long-horizon
+episodes leave when their progress pointer reaches each manipulation.
+
+envs/lab/start_bank.py records them from the scripted expert, which goes straight from one
+manipulation to the next; a learned hierarchy hands over in its own states (a skill's
+half-done return, a blend of two skills), which are what its skills meet in Fig. 6. The
+bank has the same format, so `skill_eval --start-bank` and `--set start_bank=` use it:
+
+    python -m hiker_jax.hierarchy_starts --method hiker --episodes 250 --noise 0.5 1.0 1.5 2.0 \\
+        --out runs/starts/hiker_case7.npz
+
+Every episode counts, finished or not (the pointer latches, so the scene at the step it
+reaches m has everything before m done); manipulation m's entries come from the episodes
+that got that far.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+from typing import Optional, Sequence
+
+import jax
+
+
+def record_hierarchy(method: str, episodes: int, key: jax.Array, noise_levels: Sequence[float],
+                     cases: Sequence[int] = (7,), backend: str = "mujoco", checkpoint: Optional[str] = None):
+    """start_bank.StartBank of `episodes` long-horizon episodes per noise level played by the
+    hierarchy of `method` ("hiker" / "roman"; checkpoint: its directory, default the
+    shipped one), acting by the planner's mean as evaluate.py does."""
+    from envs.lab import start_bank
+    from hiker_jax import evaluation
+    from hiker_jax.hierarchy import MixedSkillEnv, make_long_horizon_env
+    from hiker_jax.skill_eval import MeanActor
+
+    if method not in ("hiker", "roman"):
+        raise ValueError(f"method must be hiker or roman, got {method!r}")
+    hierarchy = evaluation.load_method(method, checkpoint)
+    lab = make_long_horizon_env(cases, noise_cm=float(noise_levels[0]), backend=backend)
+    mixed = MixedSkillEnv(lab, hierarchy.skills, hierarchy.mixing)
+    return start_bank.record(lab, episodes, key, noise_levels, successful_only=False,
+                             policy=MeanActor(hierarchy.planner), step_env=mixed)
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m hiker_jax.hierarchy_starts", description=__doc__.split("\n\n")[0])
+    p.add_argument("--method", choices=("hiker", "roman"), default="hiker")
+    p.add_argument("--checkpoint", default=None, help="the hierarchy's directory (default: the shipped one)")
+    p.add_argument("--cases", type=int, nargs="+", default=[7], help="long-horizon cases played (default 7)")
+    p.add_argument("--episodes", type=int, default=200, help="episodes per noise level")
+    p.add_argument("--noise", type=float, nargs="+", default=[0.5], metavar="CM")
+    p.add_argument("--backend", choices=("auto", "mjx", "mujoco"), default="auto")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True)
+    a = p.parse_args(argv)
+    if a.episodes < 1 or any(n < 0 for n in a.noise):
+        p.error("--episodes must be >= 1 and --noise >= 0")
+    if any(c not in range(1, 8) for c in a.cases):
+        p.error(f"--cases must be in 1..7, got {a.cases}")
+    from hiker_jax import policy_io
+
+    backend = a.backend if a.backend != "auto" else ("mjx" if jax.default_backend() != "cpu" else "mujoco")
+    t0 = time.perf_counter()
+    try:
+        bank = record_hierarchy(a.method, a.episodes, jax.random.PRNGKey(a.seed), a.noise, a.cases, backend,
+                                a.checkpoint)
+    except policy_io.PolicyLoadError as e:
+        p.error(str(e))
+    meta = dict(method=a.method, checkpoint=a.checkpoint, cases=a.cases, episodes=a.episodes, noise_cm=a.noise,
+                seed=a.seed, backend=backend,
+                command="python -m hiker_jax.hierarchy_starts " + " ".join(sys.argv[1:] if argv is None else argv))
+    bank = dataclasses.replace(bank, meta=meta)
+    bank.save(a.out)
+    print(f"wrote {a.out}: {len(bank)} played starts {bank.counts()} in {time.perf_counter() - t0:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
