@@ -11,6 +11,10 @@ bench/experts.py for the same seed and noise, so a skill meets the expert's epis
 
 --start-bank: every episode starts from a played scene of that bank (envs/lab/start_bank.py:
 what the long-horizon chain leaves), not a placed one; manipulation 1 has none and is left out.
+Success is the skill episode's: the objective met and then the hand back within 10 cm of the
+start; the "(goal)" row counts the objective alone. From a played start the start is the
+chain's home, which in the chain need not be reached until the case's end, so there the
+goal row is the one to compare with the chain's per-manipulation success.
 """
 from __future__ import annotations
 
@@ -40,7 +44,9 @@ class MeanActor:
 
 def evaluate_skill(policy, subtasks: Sequence[int], noise_cm: float, episodes: int, backend: str,
                    seed: int = 0, max_decisions: Optional[int] = None, start_bank=None) -> dict:
-    """{subtask: {"episodes", "success", "mean_decisions"}} plus "_wall_s" and "_compile_s".
+    """{subtask: {"episodes", "success", "objective", "mean_decisions"}} plus "_wall_s" and
+    "_compile_s". objective: the share of episodes that met the manipulation's objective,
+    returned to the start or not (success also needs the return).
     start_bank: a start_bank.StartBank every episode starts from (None: placed starts)."""
     from envs.lab import LabEnv
     from envs.lab.experts_rollout import rollout_cells
@@ -50,7 +56,7 @@ def evaluate_skill(policy, subtasks: Sequence[int], noise_cm: float, episodes: i
     envs = [LabEnv(subtasks=(s,), noise_cm=noise_cm, backend=backend, **played) for s in subtasks]
     key = jax.random.fold_in(jax.random.PRNGKey(seed), int(noise_cm * 100))
     r = rollout_cells(envs, MeanActor(policy), episodes, key, steps=max_decisions)
-    cells = {s: {k: c[k] for k in ("episodes", "success", "mean_decisions")}
+    cells = {s: {k: c[k] for k in ("episodes", "success", "objective", "mean_decisions")}
              for s, c in zip(subtasks, r["cells"])}
     cells["_wall_s"], cells["_compile_s"] = r["wall_s"], r["compile_s"]
     return cells
@@ -108,6 +114,7 @@ def main(argv=None) -> int:
         results[str(noise)] = {str(k): v for k, v in cells.items()}
         print(f"{noise:8.1f} " + " ".join(f"{100 * cells[s]['success']:7.1f}%" for s in subtasks)
               + f"   {cells['_wall_s']:.1f}", flush=True)
+        print(f"{'(goal)':>8s} " + " ".join(f"{100 * cells[s]['objective']:7.1f}%" for s in subtasks), flush=True)
     if args.json:
         with open(args.json, "w") as f:
             json.dump(dict(policy=args.policy, config=policy.config.name, episodes=args.episodes,

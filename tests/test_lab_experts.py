@@ -31,6 +31,19 @@ def test_expert_solves_each_manipulation(skill_results, subtask):
   assert skill_results["length"][mine].max() < 300
 
 
+def test_objective_is_met_before_the_return_completes(skill_results):
+  """objective: every solved skill episode met its objective; cut the button episodes a few
+  decisions before they end and the button is pressed (objective) while the hand is not
+  yet back at the start (no success)."""
+  assert skill_results["objective"][skill_results["success"]].all()
+  env = LabEnv(subtasks=(7,), noise_cm=0.5, backend="mujoco")
+  keys = jax.random.split(jax.random.PRNGKey(5), 2)
+  full = jax.device_get(make_rollout(env, scripted_policy(env))(keys))
+  assert full["success"].all()
+  cut = jax.device_get(make_rollout(env, scripted_policy(env), steps=int(full["length"].min()) - 3)(keys))
+  assert cut["objective"].all() and not cut["success"].any()
+
+
 @pytest.mark.parametrize("case", [1, 7])
 def test_long_horizon_expert_solves_cases(case):
   env = LabEnv(case=case, noise_cm=0.5, backend="mujoco")

@@ -31,6 +31,9 @@ def make_rollout(env, policy: ScriptedPolicy, steps: Optional[int] = None, recor
                  ) -> Callable[[jax.Array], dict]:
   """Returns run(keys (n, 2)) -> dict, jitted:
     success (n,) bool    the episode met its goal (env metrics["success"])
+    objective (n,) bool  skill episodes: the manipulation's objective was met at some step,
+                         whether or not the hand then got back to the start (long horizon:
+                         False)
     length (n,) int32    env steps until done (the cap if never done)
     subtask (n,) int32   info["subtask"] at reset (skill) / the case's first manipulation
   and with record=True, per step t < steps (time-major, zero past an episode's end):
@@ -100,7 +103,8 @@ def make_rollout(env, policy: ScriptedPolicy, steps: Optional[int] = None, recor
       return (t + 1, state, es, done, success, length, rec)
 
     t, state, es, done, success, length, rec = jax.lax.while_loop(cond, body, carry0)
-    out = dict(success=success, length=length, subtask=carry0[1].info["subtask"])
+    out = dict(success=success, length=length, subtask=carry0[1].info["subtask"],
+               objective=state.pipeline_state.episode.reached > 0)
     if record:
       out.update({k: v for k, v in rec.items() if not k.startswith("start_")})
     if record_starts:
@@ -138,6 +142,7 @@ def rollout_cells(envs: Sequence, policy, episodes: int, key: jax.Array,
     ok = out["success"][mine]
     lengths = out["length"][mine][ok]
     cells.append(dict(episodes=int(mine.sum()), success=float(ok.mean()),
+                      objective=float(out["objective"][mine].mean()),
                       mean_decisions=float(lengths.mean()) if ok.any() else None,
                       max_decisions=int(out["length"][mine].max())))
   return dict(cells=cells, compile_s=compile_s, wall_s=wall, worlds=n,
