@@ -1,10 +1,9 @@
 """Played starts from a learned hierarchy: the scenes HIKER's (or ROMAN's) own long-horizon
 episodes leave when their progress pointer reaches each manipulation.
 
-envs/lab/start_bank.py records them from the scripted expert, which goes straight from one
-manipulation to the next; a learned hierarchy hands over in its own states (a skill's
-half-done return, a blend of two skills), which are what its skills meet in Fig. 6. The
-bank has the same format, so `skill_eval --start-bank` and `--set start_bank=` use it:
+envs/lab/start_bank.py records them from the scripted expert; a learned hierarchy hands
+over in its own states (a half-done return, a blend of two skills), which are what its
+skills meet in Fig. 6. Same file format (`skill_eval --start-bank`, `--set start_bank=`):
 
     python -m hiker_jax.hierarchy_starts --method hiker --episodes 250 --noise 0.5 1.0 1.5 2.0 \\
         --out runs/starts/hiker_case7.npz
