@@ -14,8 +14,6 @@ that got that far.
 """
 from __future__ import annotations
 
-import argparse
-import dataclasses
 import sys
 import time
 from typing import Optional, Sequence
@@ -43,35 +41,21 @@ def record_hierarchy(method: str, episodes: int, key: jax.Array, noise_levels: S
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m hiker_jax.hierarchy_starts", description=__doc__.split("\n\n")[0])
-    p.add_argument("--method", choices=("hiker", "roman"), default="hiker")
-    p.add_argument("--checkpoint", default=None, help="the hierarchy's directory (default: the shipped one)")
-    p.add_argument("--cases", type=int, nargs="+", default=[7], help="long-horizon cases played (default 7)")
-    p.add_argument("--episodes", type=int, default=200, help="episodes per noise level")
-    p.add_argument("--noise", type=float, nargs="+", default=[0.5], metavar="CM")
-    p.add_argument("--backend", choices=("auto", "mjx", "mujoco"), default="auto")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", required=True)
-    a = p.parse_args(argv)
-    if a.episodes < 1 or any(n < 0 for n in a.noise):
-        p.error("--episodes must be >= 1 and --noise >= 0")
-    if any(c not in range(1, 8) for c in a.cases):
-        p.error(f"--cases must be in 1..7, got {a.cases}")
+    from envs.lab import start_bank
     from hiker_jax import policy_io
 
-    backend = a.backend if a.backend != "auto" else ("mjx" if jax.default_backend() != "cpu" else "mujoco")
+    prog = "python -m hiker_jax.hierarchy_starts"
+    p = start_bank.recording_parser(prog, __doc__.split("\n\n")[0])
+    p.add_argument("--method", choices=("hiker", "roman"), default="hiker")
+    p.add_argument("--checkpoint", default=None, help="the hierarchy's directory (default: the shipped one)")
+    a = start_bank.parse_recording_args(p, argv)
     t0 = time.perf_counter()
     try:
-        bank = record_hierarchy(a.method, a.episodes, jax.random.PRNGKey(a.seed), a.noise, a.cases, backend,
+        bank = record_hierarchy(a.method, a.episodes, jax.random.PRNGKey(a.seed), a.noise, a.cases, a.backend,
                                 a.checkpoint)
     except policy_io.PolicyLoadError as e:
         p.error(str(e))
-    meta = dict(method=a.method, checkpoint=a.checkpoint, cases=a.cases, episodes=a.episodes, noise_cm=a.noise,
-                seed=a.seed, backend=backend,
-                command="python -m hiker_jax.hierarchy_starts " + " ".join(sys.argv[1:] if argv is None else argv))
-    bank = dataclasses.replace(bank, meta=meta)
-    bank.save(a.out)
-    print(f"wrote {a.out}: {len(bank)} played starts {bank.counts()} in {time.perf_counter() - t0:.0f} s")
+    start_bank.save_recorded(bank, a, prog, argv, time.perf_counter() - t0, method=a.method, checkpoint=a.checkpoint)
     return 0
 
 

@@ -136,28 +136,50 @@ def record(env, episodes: int, key: jax.Array, noise_levels: Sequence[float] = (
                    home=out["start_home"][worlds].astype(np.float32), subtask=manip.astype(np.int32))
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
-  p = argparse.ArgumentParser(prog="python -m envs.lab.start_bank", description=__doc__.split("\n\n")[0])
+def recording_parser(prog: str, description: str) -> argparse.ArgumentParser:
+  """The arguments of every bank recorder (this module's and hiker_jax.hierarchy_starts):
+  --cases --episodes --noise --backend --seed --out; parse with parse_recording_args."""
+  p = argparse.ArgumentParser(prog=prog, description=description)
   p.add_argument("--cases", type=int, nargs="+", default=[7], help="long-horizon cases played (default 7)")
   p.add_argument("--episodes", type=int, default=200, help="episodes per noise level")
   p.add_argument("--noise", type=float, nargs="+", default=[0.5], metavar="CM")
   p.add_argument("--backend", choices=("auto", "mjx", "mujoco"), default="auto")
   p.add_argument("--seed", type=int, default=0)
   p.add_argument("--out", required=True)
+  return p
+
+
+def parse_recording_args(p: argparse.ArgumentParser, argv: Optional[Sequence[str]]) -> argparse.Namespace:
+  """Parsed and checked (a one-line error otherwise); backend "auto" resolved."""
   a = p.parse_args(argv)
   if a.episodes < 1 or any(n < 0 for n in a.noise):
     p.error("--episodes must be >= 1 and --noise >= 0")
-  from envs.lab import LabEnv
+  if any(c not in range(1, 8) for c in a.cases):
+    p.error(f"--cases must be in 1..7, got {a.cases}")
+  if a.backend == "auto":
+    a.backend = "mjx" if jax.default_backend() != "cpu" else "mujoco"
+  return a
 
-  backend = a.backend if a.backend != "auto" else ("mjx" if jax.default_backend() != "cpu" else "mujoco")
-  env = LabEnv(cases=tuple(a.cases), backend=backend)
-  t0 = time.perf_counter()
-  bank = record(env, a.episodes, jax.random.PRNGKey(a.seed), a.noise)
-  meta = dict(cases=a.cases, episodes=a.episodes, noise_cm=a.noise, seed=a.seed, backend=backend,
-              command="python -m envs.lab.start_bank " + " ".join(sys.argv[1:] if argv is None else argv))
+
+def save_recorded(bank: StartBank, a: argparse.Namespace, prog: str, argv: Optional[Sequence[str]],
+                  seconds: float, **meta) -> None:
+  """Save `bank` to a.out with the recording's settings and command as its metadata; say so."""
+  meta = dict(meta, cases=a.cases, episodes=a.episodes, noise_cm=a.noise, seed=a.seed, backend=a.backend,
+              command=f"{prog} " + " ".join(sys.argv[1:] if argv is None else argv))
   bank = dataclasses.replace(bank, meta=meta)
   bank.save(a.out)
-  print(f"wrote {a.out}: {len(bank)} played starts {bank.counts()} in {time.perf_counter() - t0:.0f} s")
+  print(f"wrote {a.out}: {len(bank)} played starts {bank.counts()} in {seconds:.0f} s")
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+  prog = "python -m envs.lab.start_bank"
+  p = recording_parser(prog, __doc__.split("\n\n")[0])
+  a = parse_recording_args(p, argv)
+  from envs.lab import LabEnv
+
+  t0 = time.perf_counter()
+  bank = record(LabEnv(cases=tuple(a.cases), backend=a.backend), a.episodes, jax.random.PRNGKey(a.seed), a.noise)
+  save_recorded(bank, a, prog, argv, time.perf_counter() - t0)
   return 0
 
 
