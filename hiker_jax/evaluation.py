@@ -476,7 +476,7 @@ def format_json(meta: dict, cells: Sequence[dict]) -> str:
     """The --json text: one line per key of meta, one line per cell (a few kB for a
     28-cell table, readable, diff-friendly); json.loads gives {**meta, "cells": cells}."""
     head = [f" {json.dumps(k)}: {json.dumps(v)}" for k, v in meta.items() if k != "cells"]
-    body = ",\n  ".join(json.dumps(c) for c in cells)
+    body = ",\n  ".join(json.dumps(c, separators=(",", ":")) for c in cells)
     return "{\n" + ",\n".join(head + [f' "cells": [\n  {body}\n ]']) + "\n}\n"
 
 
