@@ -3,6 +3,7 @@
     python evaluate.py --noise 2.0                                   # shipped HIKER, cases 1..7
     python evaluate.py --noise 0.5 1.0 1.5 2.0 --method hiker roman expert --json table.json --png fig6.png
     python evaluate.py --noise 0.5 --cases 1 3 7 --episodes 100 --checkpoint runs/planner_seed0
+    python evaluate.py --merge part1.json part2.json --json table.json   # one table from parts
 
 Each (method, noise, case) cell is `--episodes` episodes (default 1,000, as the paper); the
 cells of one (method, noise) run as one jitted, vmapped program over a pool of --worlds
@@ -64,7 +65,7 @@ def _parser() -> argparse.ArgumentParser:
     from hiker_jax.evaluation import DEFAULT_CHECKPOINTS, METHODS
 
     p = argparse.ArgumentParser(prog=PROG, description="Long-horizon success table of HIKER / ROMAN / the scripted expert.")
-    p.add_argument("--noise", type=_noise, nargs="+", required=True, metavar="CM",
+    p.add_argument("--noise", type=_noise, nargs="+", metavar="CM",
                    help="noise levels in cm (the paper: 0.5 1.0 1.5 2.0)")
     p.add_argument("--cases", type=_cases, nargs="+", default=[[1, 2, 3, 4, 5, 6, 7]], metavar="C",
                    help="cases 1..7, e.g. 1 3 7 or 1-7 (default all)")
@@ -84,12 +85,44 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--robot", choices=ROBOTS, default="hand",
                    help="hand: the floating hand (default); panda: the same hand on a Franka Panda arm")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--merge", nargs="+", metavar="FILE",
+                   help="evaluate nothing: join these --json files (parts of one table) into --json / --png")
     return p
+
+
+def merge(parser, args) -> int:
+    """--merge: print the table of the parts' cells and write it as one --json / --png."""
+    from hiker_jax import analysis, evaluation
+
+    if args.noise is not None:
+        parser.error("--merge joins finished tables; give no --noise with it")
+    if not (args.json or args.png):
+        parser.error("--merge needs --json FILE and/or --png FILE to write the joined table to")
+    missing = [p for p in args.merge if not os.path.exists(p)]
+    if missing:
+        parser.error(f"--merge: no such file {missing[0]}")
+    try:
+        meta, cells = analysis.merge_evaluations(args.merge)
+    except (ValueError, KeyError, TypeError) as e:
+        parser.error(f"--merge: {e}")
+    print(evaluation.format_table(cells))
+    print(evaluation.format_progress(cells))
+    if args.json:
+        evaluation.write_json(cells, args.json, meta)
+        print(f"wrote {args.json} ({len(cells)} cells from {len(meta['parts'])} runs)")
+    if args.png:
+        evaluation.plot_heatmap(cells, args.png)
+        print(f"wrote {args.png}")
+    return 0
 
 
 def main(argv=None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
+    if args.merge:
+        return merge(parser, args)
+    if args.noise is None:
+        parser.error("the following arguments are required: --noise (e.g. --noise 0.5 1.0 1.5 2.0)")
     methods = list(dict.fromkeys(args.method))
     cases = sorted(set(c for group in args.cases for c in group))
     noises = list(dict.fromkeys(args.noise))

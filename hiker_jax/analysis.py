@@ -135,6 +135,43 @@ def load_evaluation(path: str):
     return {k: v for k, v in data.items() if k != "cells"}, cells
 
 
+MERGE_SAME = ("episodes", "seed", "backend", "robot", "seeds")  # every part of one table agrees on these
+
+
+def merge_evaluations(paths: Sequence[str]) -> tuple[dict, list]:
+    """Several evaluate.py --json files that are parts of one table (its cells run apart, as
+    the episodes of a cell depend only on (seed, case, noise)) -> (meta, [CellResult]) of the
+    whole: the cells in (method, noise, case) order, meta's methods / noises / cases their
+    union, and each part's command, wall time and device kept in meta["parts"] (a merged
+    file's parts are taken over). Raises ValueError, naming the file, for parts that
+    disagree on MERGE_SAME or on a method's checkpoint, or that hold the same cell twice."""
+    if not paths:
+        raise ValueError("merge_evaluations needs one or more evaluate.py --json files")
+    meta, cells, seen, parts = {}, [], {}, []
+    for path in paths:
+        part, part_cells = load_evaluation(path)
+        for key in MERGE_SAME:
+            if key in meta and part.get(key) != meta[key]:
+                raise ValueError(f"{path}: {key} {part.get(key)!r} differs from the other parts' {meta[key]!r}")
+            meta.setdefault(key, part.get(key))
+        checkpoints = meta.setdefault("checkpoints", {})
+        for m, ckpt in part.get("checkpoints", {}).items():
+            if checkpoints.setdefault(m, ckpt) != ckpt:
+                raise ValueError(f"{path}: method {m}'s checkpoint {ckpt} differs from the other parts' {checkpoints[m]}")
+        parts.extend(part.get("parts") or [dict(file=os.path.basename(path), command=part.get("command"),
+                                                 wall_s=part.get("wall_s"), device=part.get("device"))])
+        for c in part_cells:
+            key = (c.method, c.noise_cm, c.case)
+            if key in seen:
+                raise ValueError(f"{path}: cell {key} (method, noise, case) is also in {seen[key]}")
+            seen[key] = path
+            cells.append(c)
+    methods = list(dict.fromkeys(c.method for c in cells))
+    cells.sort(key=lambda c: (methods.index(c.method), c.noise_cm, c.case))
+    head = dict(methods=methods, noises=sorted({c.noise_cm for c in cells}), cases=sorted({c.case for c in cells}))
+    return dict(head, **meta, wall_s=sum(p["wall_s"] or 0.0 for p in parts), parts=parts), cells
+
+
 def failures_by_position(cells, method: Optional[str] = None) -> dict[int, dict[str, tuple[int, int]]]:
     """How often each manipulation fails when it starts its case (a placed scene) and when
     it follows other manipulations (the scene they left), from the cells' stopped_at:

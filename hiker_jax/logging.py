@@ -89,8 +89,10 @@ class RunLogger:
             self._writer.close()
         if self._csv_file is not None:
             self._csv_file.close()
-        if os.path.exists(self.csv_path):
-            plot_reward_curves(self.csv_path, os.path.join(self.run_dir, "reward_curves.png"))
+        if os.path.exists(self.csv_path):  # Fig. 4 style: extrinsic return per subtask
+            from hiker_jax import plots
+
+            plots.plot_reward_curves(self.csv_path, os.path.join(self.run_dir, "reward_curves.png"))
 
 
 def _csv_value(value):
@@ -99,10 +101,3 @@ def _csv_value(value):
         return ""
     return value
 
-
-def plot_reward_curves(csv_path: str, png_path: str) -> None:
-    """Mean episode extrinsic return per subtask and overall against env steps (Fig. 4 style);
-    drawn by hiker_jax.plots.plot_reward_curves."""
-    from hiker_jax import plots
-
-    plots.plot_reward_curves(csv_path, png_path)

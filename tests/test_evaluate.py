@@ -237,3 +237,49 @@ def test_failures_by_position_counts_who_reached_each_manipulation():
     assert table[5] == {"first": (2, 10), "after": (0, 0)}
     assert table[6] == {"first": (0, 0), "after": (1, 8)}
     assert table[7] == {"first": (0, 10), "after": (0, 7)}  # case 1 starts at 7, case 3 reaches it
+
+
+def test_merge_joins_parts_of_one_table_and_refuses_clashes(tmp_path, capsys):
+    """evaluate.py --merge: cells run in parts become one table (the union of the cells, in
+    order; each part's command and wall time kept); parts that disagree or overlap, and
+    --merge without an output, are one-line errors that name the problem."""
+    from hiker_jax import analysis, evaluation
+    from hiker_jax.evaluation import CellResult
+
+    def part(name, cells, **meta):
+        path = str(tmp_path / name)
+        meta = dict(command=f"python evaluate.py {name}", episodes=10, seed=0, backend="mujoco", robot="hand",
+                    seeds="s", wall_s=5.0, device="cpu", checkpoints={"hiker": "/h"}, **meta)
+        evaluation.write_json([CellResult(method="hiker", noise_cm=n, case=c, episodes=10, successes=s,
+                                          mean_success_steps=None, group_wall_s=5.0, seed=0) for n, c, s in cells],
+                              path, meta)
+        return path
+
+    a = part("a.json", [(1.0, 7, 3), (1.0, 1, 10)])
+    b = part("b.json", [(0.5, 2, 9)])
+    out = str(tmp_path / "all.json")
+    assert _evaluate_module().main(["--merge", a, b, "--json", out]) == 0
+    meta, cells = analysis.load_evaluation(out)
+    assert [(c.noise_cm, c.case, c.successes) for c in cells] == [(0.5, 2, 9), (1.0, 1, 10), (1.0, 7, 3)]
+    assert meta["noises"] == [0.5, 1.0] and meta["cases"] == [1, 2, 7] and meta["wall_s"] == 10.0
+    assert [p["command"] for p in meta["parts"]] == ["python evaluate.py a.json", "python evaluate.py b.json"]
+    again = str(tmp_path / "again.json")  # a merged file merges on, keeping its parts
+    assert _evaluate_module().main(["--merge", out, part("c.json", [(2.0, 7, 1)]), "--json", again]) == 0
+    assert len(analysis.load_evaluation(again)[0]["parts"]) == 3
+    for argv, message in [
+        (["--merge", a, a, "--json", out], "is also in"),
+        (["--merge", a, part("d.json", [(2.0, 1, 1)]), "--noise", "0.5", "--json", out], "no --noise"),
+        (["--merge", a, part("e.json", [(2.0, 1, 1)]).replace("e.json", "f.json"), "--json", out], "no such file"),
+        (["--merge", a, b], "needs --json"),
+    ]:
+        with pytest.raises(SystemExit):
+            _evaluate_module().main(argv)
+        assert message in capsys.readouterr().err.strip().splitlines()[-1]
+    with open(b) as f:
+        other_seed = json.load(f)
+    other_seed["seed"] = 1
+    with open(b, "w") as f:
+        json.dump(other_seed, f)
+    with pytest.raises(SystemExit):
+        _evaluate_module().main(["--merge", a, b, "--json", out])
+    assert "seed 1 differs" in capsys.readouterr().err

@@ -142,3 +142,28 @@ def test_a_learned_hierarchy_records_its_own_handover_scenes(tmp_path, capsys):
     with pytest.raises(SystemExit):
         hierarchy_starts.main(["--method", "hiker", "--checkpoint", str(tmp_path / "none"), "--out", path])
     assert str(tmp_path / "none") in capsys.readouterr().err
+
+
+def test_demos_from_played_starts_begin_at_bank_scenes(bank, tmp_path, capsys):
+    """python -m envs.lab.demos --start-bank: each recorded Pick & Place episode starts from a
+    scene of the bank (S's home entry is noise-free: its distance is that scene's hand-to-home
+    distance), and the file says which bank it used; --start-bank with --cases is an error."""
+    from envs.lab import demos
+    from envs.lab.observation import OBS_LAYOUT
+
+    path, out = str(tmp_path / "bank.npz"), str(tmp_path / "played.npz")
+    bank.save(path)
+    demos.main(["--subtasks", "4", "--episodes", "2", "--start-bank", path, "--out", out])
+    d = demos.load(out)
+    assert d.meta["start_bank"] == path and d.meta["played_start_fraction"] == 1.0
+    lh = LabEnv(case=7, backend="mujoco")
+    grip = np.stack([np.asarray(tasks.facts(lh.scene, lh.thresholds, lh.physics.init(jnp.asarray(q)).view).grip)
+                     for q in bank.qpos[bank.subtask == 4]])
+    bank_d = np.linalg.norm(grip - bank.home[bank.subtask == 4], axis=1)
+    first_d = np.asarray(d.obs[d.episode_start, OBS_LAYOUT["home"].start], np.float64)
+    assert bank_d.min() > 0.05  # the chain hands over away from home, unlike a placed start
+    for x in first_d:
+        assert np.abs(bank_d - x).min() < 2e-3, (x, bank_d)
+    with pytest.raises(SystemExit):
+        demos.main(["--cases", "7", "--start-bank", path, "--out", out])
+    assert "--start-bank is for skill demos" in capsys.readouterr().err

@@ -6,6 +6,12 @@ compressed .npz (no pickle):
     python -m envs.lab.demos --subtasks 1 3 5 7 --episodes 20 --noise 0.5 --out chain1.npz
     python -m envs.lab.demos --subtasks 2 4 6 --episodes 20 --noise 0.5 --out chain2.npz
     python -m envs.lab.demos --cases 1 2 3 4 5 6 7 --episodes 3 --noise 0.5 --out planner.npz
+    python -m envs.lab.demos --subtasks 2 4 6 --episodes 200 --start-bank BANK.npz --out played2.npz
+
+With --start-bank (skill demos) a share (--played-fraction, default 1) of the episodes
+starts from scenes a long-horizon chain played (envs/lab/start_bank.py) instead of placed
+ones: the expert's answer to the states a hierarchy hands over (manipulation 1 has no
+played start and keeps placed ones).
 
 `--episodes` counts successful episodes per subtask (per case with --cases). An episode
 that fails is dropped and replaced by one from a fresh key; keys are derived from --seed,
@@ -169,7 +175,7 @@ def _scene_hash() -> str:
 def record(subtasks: Optional[Sequence[int]] = None, cases: Optional[Sequence[int]] = None,
            episodes: int = 20, noise_cm: float = 0.5, seed: int = 0, backend: str = "mujoco",
            obs_dtype: str = "float16", max_rounds: int = 10, nthread: Optional[int] = None,
-           command: str = "") -> dict:
+           command: str = "", start_bank: Optional[str] = None, played_start_fraction: float = 1.0) -> dict:
   """Runs the expert until `episodes` successes per subtask (or case); returns the arrays
   and metadata that `save` writes. Deterministic in (arguments, code, library versions)."""
   import jax
@@ -179,6 +185,7 @@ def record(subtasks: Optional[Sequence[int]] = None, cases: Optional[Sequence[in
   from envs.lab.experts import scripted_policy
   from envs.lab.experts_rollout import make_rollout
   from envs.lab.observation import OBS_LAYOUT, OBS_SIZE
+  from envs.lab.start_bank import StartBank
 
   if (subtasks is None) == (cases is None):
     raise ValueError("give exactly one of subtasks= (skill demos) or cases= (long-horizon demos)")
@@ -187,11 +194,15 @@ def record(subtasks: Optional[Sequence[int]] = None, cases: Optional[Sequence[in
   if obs_dtype not in ("float16", "float32"):
     raise ValueError(f"obs_dtype must be float16 or float32, got {obs_dtype!r}")
   kind = "subtasks" if cases is None else "cases"
+  if start_bank is not None and kind == "cases":
+    raise ValueError("start_bank= is for skill demos (subtasks=); long-horizon episodes play their own starts")
+  bank = None if start_bank is None else StartBank.load(start_bank)
   groups = tuple(int(g) for g in (subtasks if cases is None else cases))
   rows = {k: [] for k in ("obs", "actions", "subtask", "manip", "episode_start")}
   episode_group, attempts = [], {}
   for g in groups:
-    env = (LabEnv(subtasks=(g,), noise_cm=noise_cm, backend=backend, nthread=nthread) if kind == "subtasks"
+    env = (LabEnv(subtasks=(g,), noise_cm=noise_cm, backend=backend, nthread=nthread, start_bank=bank,
+                  played_start_fraction=played_start_fraction) if kind == "subtasks"
            else LabEnv(case=g, noise_cm=noise_cm, backend=backend, nthread=nthread))
     run = make_rollout(env, scripted_policy(env), record=True)
     kept, tried = 0, 0
@@ -235,6 +246,8 @@ def record(subtasks: Optional[Sequence[int]] = None, cases: Optional[Sequence[in
       scene_sha256_16=_scene_hash(), mujoco=mujoco.__version__, jax=jax.__version__,
       num_steps=int(arrays["obs"].shape[0]), num_episodes=len(episode_group), command=command,
   )
+  if bank is not None:
+    meta.update(start_bank=start_bank, played_start_fraction=played_start_fraction)
   arrays["meta_json"] = np.array(json.dumps(meta, sort_keys=True))
   return arrays
 
@@ -266,8 +279,14 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
   ap.add_argument("--backend", default="mujoco", choices=("mujoco", "mjx"))
   ap.add_argument("--obs-dtype", default="float16", choices=("float16", "float32"))
   ap.add_argument("--nthread", type=int, default=None, help="C MuJoCo threads (default: all cores)")
+  ap.add_argument("--start-bank", default=None, help="skill demos: start from this bank's played scenes")
+  ap.add_argument("--played-fraction", type=float, default=1.0, help="share of episodes started from the bank")
   ap.add_argument("--out", required=True, help="output .npz path")
   args = ap.parse_args(argv)
+  if args.start_bank is not None and args.cases:
+    ap.error("--start-bank is for skill demos (--subtasks); long-horizon episodes play their own starts")
+  if not 0.0 <= args.played_fraction <= 1.0:
+    ap.error(f"--played-fraction {args.played_fraction}: give a share in [0, 1]")
   from envs.lab.tasks import SUBTASKS
 
   for name, vals in (("subtasks", args.subtasks), ("cases", args.cases)):
@@ -276,9 +295,14 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
       ap.error(f"--{name} {vals}: give distinct values from 1..7")
   argv_list = list(sys.argv[1:] if argv is None else argv)
   command = "python -m envs.lab.demos " + " ".join(shlex.quote(a) for a in argv_list)
-  arrays = record(subtasks=args.subtasks, cases=args.cases, episodes=args.episodes, noise_cm=args.noise,
-                  seed=args.seed, backend=args.backend, obs_dtype=args.obs_dtype, nthread=args.nthread,
-                  command=command)
+  from envs.lab.start_bank import StartBankError
+
+  try:
+    arrays = record(subtasks=args.subtasks, cases=args.cases, episodes=args.episodes, noise_cm=args.noise,
+                    seed=args.seed, backend=args.backend, obs_dtype=args.obs_dtype, nthread=args.nthread,
+                    command=command, start_bank=args.start_bank, played_start_fraction=args.played_fraction)
+  except StartBankError as e:
+    ap.error(str(e))
   save(args.out, arrays)
   meta = json.loads(str(arrays["meta_json"]))
   print(f"wrote {args.out}: {meta['num_episodes']} episodes, {meta['num_steps']} decisions, "
