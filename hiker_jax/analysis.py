@@ -169,7 +169,8 @@ def merge_evaluations(paths: Sequence[str]) -> tuple[dict, list]:
     methods = list(dict.fromkeys(c.method for c in cells))
     cells.sort(key=lambda c: (methods.index(c.method), c.noise_cm, c.case))
     head = dict(methods=methods, noises=sorted({c.noise_cm for c in cells}), cases=sorted({c.case for c in cells}))
-    return dict(head, **meta, wall_s=sum(p["wall_s"] or 0.0 for p in parts), parts=parts), cells
+    device = ", ".join(dict.fromkeys(str(p["device"]) for p in parts))
+    return dict(head, **meta, device=device, wall_s=sum(p["wall_s"] or 0.0 for p in parts), parts=parts), cells
 
 
 def failures_by_position(cells, method: Optional[str] = None) -> dict[int, dict[str, tuple[int, int]]]:

@@ -13,7 +13,7 @@ import os
 SMALL = os.environ.get("HIKER_NB_SMALL") == "1"  # nothing here is slow
 FIGURES = os.environ.get("HIKER_FIGURES", "docs/figures")
 EVAL = os.environ.get(
-    "HIKER_NB_EVAL", os.pathsep.join(["results/cpu-2026-12-16/fig6_hiker_cpu_100.json", "results/cpu-2026-12-12/fig6_roman_cpu_100.json", "results/cpu-2026-12-12/fig6_expert_cpu_100.json"])
+    "HIKER_NB_EVAL", os.pathsep.join(["results/cpu-2026-12-18/fig6_hiker_cpu_1000.json", "results/cpu-2026-12-18/fig6_roman_cpu_1000.json", "results/cpu-2026-12-12/fig6_expert_cpu_1000.json"])
 ).split(os.pathsep)
 
 # %%
@@ -28,7 +28,8 @@ for path in EVAL:
     print(f"{path}: {', '.join(meta['methods'])}; noise {meta['noises']} cm; cases {meta['cases']}; "
           f"{meta['episodes']} episodes per cell; backend {meta['backend']} on {meta['device']}; "
           f"seed {meta['seed']}; {meta['wall_s']:.0f} s")
-    print(f"  command: {meta.get('command', '?')}")
+    for part in meta.get("parts") or [meta]:  # a table joined by evaluate.py --merge has parts
+        print(f"  command: {part.get('command', '?')} ({part.get('wall_s') or 0:.0f} s)")
     print(f"  checkpoints: {meta.get('checkpoints', {})}")
 print()
 print(evaluation.format_table(cells))

@@ -262,6 +262,7 @@ def test_merge_joins_parts_of_one_table_and_refuses_clashes(tmp_path, capsys):
     meta, cells = analysis.load_evaluation(out)
     assert [(c.noise_cm, c.case, c.successes) for c in cells] == [(0.5, 2, 9), (1.0, 1, 10), (1.0, 7, 3)]
     assert meta["noises"] == [0.5, 1.0] and meta["cases"] == [1, 2, 7] and meta["wall_s"] == 10.0
+    assert meta["device"] == "cpu"
     assert [p["command"] for p in meta["parts"]] == ["python evaluate.py a.json", "python evaluate.py b.json"]
     again = str(tmp_path / "again.json")  # a merged file merges on, keeping its parts
     assert _evaluate_module().main(["--merge", out, part("c.json", [(2.0, 7, 1)]), "--json", again]) == 0
