@@ -107,9 +107,17 @@ def merge(parser, args) -> int:
         parser.error(f"--merge: {e}")
     print(evaluation.format_table(cells))
     print(evaluation.format_progress(cells))
+    print(f"{len(cells)} cells from {len(meta['parts'])} runs")
+    return write_outputs(args, cells, meta)
+
+
+def write_outputs(args, cells, meta: dict) -> int:
+    """The --json / --png files asked for."""
+    from hiker_jax import evaluation
+
     if args.json:
         evaluation.write_json(cells, args.json, meta)
-        print(f"wrote {args.json} ({len(cells)} cells from {len(meta['parts'])} runs)")
+        print(f"wrote {args.json}")
     if args.png:
         evaluation.plot_heatmap(cells, args.png)
         print(f"wrote {args.png}")
@@ -162,21 +170,15 @@ def main(argv=None) -> int:
     print(evaluation.format_progress(cells))
     device = jax.devices()[0]
     print(f"wall time {wall:.1f} s on {device.device_kind} ({device.platform}), backend {backend}, robot {args.robot}")
-    if args.json:
-        meta = dict(
-            command=" ".join(["python", PROG] + list(sys.argv[1:] if argv is None else argv)),
-            methods=methods, noises=noises, cases=cases, episodes=args.episodes, seed=args.seed,
-            backend=backend, robot=args.robot, device=f"{device.device_kind} ({device.platform})", wall_s=wall,
-            checkpoints={m: os.path.abspath(h.source) for m, h in hierarchies.items()},
-            seeds="episode i of cell (case, noise) resets from split(fold_in(fold_in(PRNGKey(seed), case), "
-            "round(1000 * noise)), episodes)[i], shared by all methods",
-        )
-        evaluation.write_json(cells, args.json, meta)
-        print(f"wrote {args.json}")
-    if args.png:
-        evaluation.plot_heatmap(cells, args.png)
-        print(f"wrote {args.png}")
-    return 0
+    meta = dict(
+        command=" ".join(["python", PROG] + list(sys.argv[1:] if argv is None else argv)),
+        methods=methods, noises=noises, cases=cases, episodes=args.episodes, seed=args.seed,
+        backend=backend, robot=args.robot, device=f"{device.device_kind} ({device.platform})", wall_s=wall,
+        checkpoints={m: os.path.abspath(h.source) for m, h in hierarchies.items()},
+        seeds="episode i of cell (case, noise) resets from split(fold_in(fold_in(PRNGKey(seed), case), "
+        "round(1000 * noise)), episodes)[i], shared by all methods",
+    )
+    return write_outputs(args, cells, meta)
 
 
 if __name__ == "__main__":
