@@ -1,7 +1,9 @@
 """Data for the figures of hiker_jax.plots, read from run logs, evaluation JSON and checkpoints.
 
 - Run logs (Fig. 4): `find_runs` finds run directories (config.json + metrics.csv) under
-  folders, `group_runs` groups them by skill model, method and seed from their config.json.
+  folders, `pack_runs` writes many runs' curves into one small bundle (`*.runs.json.gz`,
+  what results/ keeps of a sweep), `load_runs` reads both, `group_runs` groups them by skill
+  model, method and seed from their config, `curve_summary` tabulates them.
 - Evaluation (Fig. 6): `load_evaluation` reads evaluate.py's --json, `load_skill_eval`
   hiker_jax.skill_eval's.
 - Hidden states (Fig. 5): `load_networks` loads a skill's actor (exported policy or run
@@ -58,6 +60,96 @@ def load_run(path: str) -> RunLog:
     return RunLog(path=path, config=config, columns=plots.read_metrics(os.path.join(path, "metrics.csv")))
 
 
+RUN_BUNDLE_SUFFIX = ".runs.json.gz"
+# What a bundle keeps of metrics.csv: the curves of Fig. 4 (the windowed columns where a run
+# has them, else the per-interval ones) and the run's pace.
+PACKED_COLUMNS = ("iteration", "env_steps", "steps_per_second")
+
+
+def pack_runs(paths: Sequence[str], out: str, note: str = "") -> dict:
+    """Write run directories' config.json and curves (PACKED_COLUMNS and the reward /
+    success columns plots.metric_prefix picks, 4 significant digits, NaN as null) into one
+    gzipped JSON file `out` (named *.runs.json.gz so that `load_runs` finds it): the config
+    entries all runs share once ("common"), each run's own ones beside its columns and the
+    last lines of its train.log (its wall time) where there is one. A sweep of 33 runs is
+    ~30 KB. Returns the bundle. Raises ValueError for a path that is not a run directory."""
+    import gzip
+
+    if not out.endswith(RUN_BUNDLE_SUFFIX):
+        raise ValueError(f"{out}: a run bundle's name ends with {RUN_BUNDLE_SUFFIX}")
+    runs = []
+    for path in paths:
+        if not (os.path.isfile(os.path.join(path, "config.json")) and os.path.isfile(os.path.join(path, "metrics.csv"))):
+            raise ValueError(f"{path}: not a run directory (config.json and metrics.csv)")
+        run = load_run(path)
+        curves = tuple(plots.metric_prefix(run.columns, m) for m in ("reward", "success"))
+        keep = [k for k in run.columns if k in PACKED_COLUMNS or k.startswith(curves)]
+        columns = {k: [None if not np.isfinite(v) else float(f"{v:.4g}") for v in run.columns[k]] for k in keep}
+        entry = dict(path=os.path.normpath(path), config=run.config, columns=columns)
+        log = os.path.join(path, "train.log")
+        if os.path.isfile(log):
+            with open(log) as f:
+                entry["log_tail"] = [line.strip() for line in f if line.strip()][-3:]
+        runs.append(entry)
+    shared = {k: v for k, v in runs[0]["config"].items() if all(r["config"].get(k, ()) == v for r in runs)} if runs else {}
+    for r in runs:
+        r["config"] = {k: v for k, v in r["config"].items() if k not in shared}
+    bundle = dict(note=note, common=shared, runs=runs)
+    text = json.dumps(bundle, separators=(",", ":"))
+    with open(out, "wb") as f, gzip.GzipFile(fileobj=f, mode="wb", mtime=0) as z:  # mtime 0: same bytes each time
+        z.write(text.encode())
+    return bundle
+
+
+def load_bundle(path: str) -> list[RunLog]:
+    """The runs of a pack_runs file, each RunLog's path "BUNDLE:RUN_PATH" and its config
+    the shared entries with its own."""
+    import gzip
+
+    with gzip.open(path, "rt") as f:
+        data = json.load(f)
+    return [RunLog(path=f"{path}:{r['path']}", config={**data["common"], **r["config"]},
+                   columns={k: np.array([np.nan if v is None else v for v in col], float)
+                            for k, col in r["columns"].items()})
+            for r in data["runs"]]
+
+
+def load_runs(roots: Sequence[str]) -> list[RunLog]:
+    """Every run under `roots`: run directories (find_runs) and the runs of every
+    *.runs.json.gz bundle (pack_runs), sorted by path."""
+    runs = [load_run(d) for d in find_runs(roots)]
+    for root in roots:
+        bundles = [root] if root.endswith(RUN_BUNDLE_SUFFIX) else [
+            os.path.join(d, f) for d, _, files in os.walk(root) for f in files if f.endswith(RUN_BUNDLE_SUFFIX)]
+        for b in sorted(bundles):
+            runs.extend(load_bundle(b))
+    return sorted(runs, key=lambda r: r.path)
+
+
+def curve_summary(groups: Mapping[str, Mapping[str, Sequence[RunLog]]], metric: str = "success",
+                  key: str = "mean", last: int = 5) -> list[dict]:
+    """Per (model, method): the mean over its last `last` logged points of `metric`'s `key`
+    curve (windowed where logged) for each seed, and their mean, min and max over seeds, and
+    the mean over the whole curve (the area under it per env step, which counts how early a
+    method learns). One dict per (model, method), in the groups' order."""
+    rows = []
+    for model, methods in groups.items():
+        for method, runs in methods.items():
+            finals, areas, steps = [], [], []
+            for run in runs:
+                x, y = plots.series(run.columns, plots.metric_prefix(run.columns, metric) + key)
+                if not len(x):
+                    continue
+                finals.append(float(np.mean(y[-last:])))
+                areas.append(float(np.mean(y)))
+                steps.append(float(x[-1]))
+            if finals:
+                rows.append(dict(model=model, method=method, seeds=[r.seed for r in runs], env_steps=min(steps),
+                                 final=float(np.mean(finals)), final_min=min(finals), final_max=max(finals),
+                                 area=float(np.mean(areas)), area_min=min(areas), area_max=max(areas)))
+    return rows
+
+
 def method_label(config: Mapping) -> str:
     """The method of Fig. 4's legend, from a run's networks (not its name, so that
     "skill1" and "skill1_dykan_0.1" are the same method)."""
@@ -96,12 +188,23 @@ def split_finetunes(runs: Sequence[RunLog]) -> tuple[list[RunLog], list[RunLog]]
     return [r for r in runs if not r.config.get("init_from")], finetunes
 
 
+def setting_label(config: Mapping) -> str:
+    """What must agree for runs to be seeds of one curve besides their method: the backend,
+    the number of worlds and whether the recipe holds the normaliser (the shipped recipe)
+    or not (the default one). "mjx, 2048 worlds", "mujoco, 128 worlds, held normaliser"."""
+    label = f"{config.get('backend', '?')}, {config.get('num_envs', '?')} worlds"
+    return label + (", held normaliser" if config.get("freeze_obs_stats") else "")
+
+
 def group_runs(runs: Sequence[RunLog]) -> dict[str, dict[str, list[RunLog]]]:
-    """{model (chain_label): {method (method_label): [runs, by seed]}}, models and methods
-    in order of first appearance. Two runs of one method with the same seed are both kept."""
+    """{model: {method (method_label): [runs, by seed]}}, models and methods in order of
+    first appearance; a model is chain_label and setting_label ("skill model 2 · mujoco,
+    128 worlds, held normaliser"), so that runs of other worlds or recipes are not taken for
+    seeds of one curve. Two runs of one method with the same seed are both kept."""
     groups: dict[str, dict[str, list[RunLog]]] = {}
     for run in runs:
-        groups.setdefault(chain_label(run.config), {}).setdefault(method_label(run.config), []).append(run)
+        model = f"{chain_label(run.config)} · {setting_label(run.config)}"
+        groups.setdefault(model, {}).setdefault(method_label(run.config), []).append(run)
     for methods in groups.values():
         for seeds in methods.values():
             seeds.sort(key=lambda r: (r.seed, r.path))

@@ -182,6 +182,7 @@ def plot_training_curves(groups: Mapping[str, Mapping[str, Sequence[Mapping[str,
     rows = list(groups)
     methods = list(dict.fromkeys(m for r in rows for m in groups[r]))
     colours = {m: f"C{i % 10}" for i, m in enumerate(methods)}
+    styles = {m: ("-", "--", ":")[(i // 10) % 3] for i, m in enumerate(methods)}  # > 10 methods: dashed
     keys = {}
     for r in rows:
         found = [curve_keys(c, metric_prefix(c, metric)) for seeds in groups[r].values() for c in seeds]
@@ -201,9 +202,9 @@ def plot_training_curves(groups: Mapping[str, Mapping[str, Sequence[Mapping[str,
                 if not len(x):
                     continue
                 n = len(seeds)
-                ax.plot(x, mid, color=colours[m], lw=1.3, label=f"{m} ({n} seed{'s' if n > 1 else ''})")
+                ax.plot(x, mid, color=colours[m], ls=styles[m], lw=1.3, label=f"{m} ({n} seed{'s' if n > 1 else ''})")
                 if n > 1:
-                    ax.fill_between(x, lo, hi, color=colours[m], alpha=0.2, lw=0)
+                    ax.fill_between(x, lo, hi, color=colours[m], alpha=0.12, lw=0)
             ax.set_title(f"{r}: {manipulation_label(key)}" if j == 0 else manipulation_label(key), fontsize=9)
             ax.grid(alpha=0.3)
             ax.tick_params(labelsize=7)
@@ -218,7 +219,8 @@ def plot_training_curves(groups: Mapping[str, Mapping[str, Sequence[Mapping[str,
     if handles:
         fig.legend(list(handles.values()), list(handles), loc="lower center", ncol=min(4, len(handles)),
                    fontsize=8, frameon=False)
-    fig.tight_layout(rect=(0, 0.06 + 0.02 * (len(handles) // 4), 1, 1))
+    legend_rows = -(-len(handles) // 4)
+    fig.tight_layout(rect=(0, min(0.5, (0.2 + 0.2 * legend_rows) / fig.get_figheight()), 1, 1))
     return fig
 
 

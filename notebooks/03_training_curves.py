@@ -7,9 +7,14 @@
 # multi-critic MLP, MLP + DyT), shaded over seeds.
 #
 # Here the curves come from whatever run directories (config.json + metrics.csv, as
-# train.py writes them) are found under `LOGS`: runs are grouped by skill model (their
-# manipulations), method (their networks) and seed, all read from config.json. A method
-# with several seeds is drawn as its mean with a min-max band; with one seed, as that run.
+# train.py writes them) and run bundles (`*.runs.json.gz`, `analysis.pack_runs`: what
+# `experiments/fig4.sh` leaves of a sweep) are found under `LOGS`: runs are grouped by
+# skill model (their manipulations) and setting (backend, worlds, recipe: runs of other
+# settings are not seeds of one curve), method (their networks) and seed, all read from
+# their config. Fig. 4 draws the settings that compare several methods (a sweep of
+# `experiments/fig4.sh`); the single runs of other settings (the shipped skills' training
+# runs) are in the table below it. A method with several seeds is drawn as its mean with a
+# min-max band; with one seed, as that run.
 # Add runs (e.g. `python train.py --config skill1_kan_qr --seed 1 --out runs/...`) and
 # point `HIKER_NB_LOGS` at them to compare methods.
 
@@ -24,14 +29,17 @@ LOGS = os.environ.get("HIKER_NB_LOGS", "results").split(os.pathsep)  # folders s
 # %%
 from hiker_jax import analysis, plots
 
-runs = [analysis.load_run(d) for d in analysis.find_runs(LOGS)]
+runs = analysis.load_runs(LOGS)  # run directories and *.runs.json.gz bundles (a sweep's curves)
 runs, finetunes = analysis.split_finetunes(runs)  # a fine-tune is not a seed of its method
 if finetunes:
     print("fine-tune runs, left out of the curves:", ", ".join(r.path for r in finetunes))
 groups = analysis.group_runs(runs)
 print(analysis.describe_groups(groups))
 skills = {model: methods for model, methods in groups.items() if model.startswith("skill model")}
-planners = {model: methods for model, methods in groups.items() if model == "planner"}
+# Fig. 4 draws the comparisons (settings with several methods); without any, every run.
+compared = {model: methods for model, methods in skills.items() if len(methods) > 1} or skills
+print("\nFig. 4 draws:", "; ".join(compared))
+planners = {model: methods for model, methods in groups.items() if model.startswith("planner")}
 methods = sorted({m for ms in skills.values() for m in ms})
 seeds = {m: max(len(ms.get(m, [])) for ms in skills.values()) for m in methods}
 print(f"\n{len(methods)} method(s) with skill runs: " + ", ".join(f"{m} ({seeds[m]} seed(s))" for m in methods))
@@ -48,7 +56,7 @@ if len(methods) == 1:
 # A successful episode's return includes the lab's success bonus.
 
 # %%
-fig = plots.plot_training_curves(analysis.curve_groups(skills), metric="reward", ylabel="episode extrinsic return")
+fig = plots.plot_training_curves(analysis.curve_groups(compared), metric="reward", ylabel="episode extrinsic return")
 plots.show(fig, f"{FIGURES}/fig4_reward_curves.png")
 
 # %% [markdown]
@@ -57,8 +65,22 @@ plots.show(fig, f"{FIGURES}/fig4_reward_curves.png")
 # figure; it is the number the 90 % target is about).
 
 # %%
-fig = plots.plot_training_curves(analysis.curve_groups(skills), metric="success", ylabel="success rate")
+fig = plots.plot_training_curves(analysis.curve_groups(compared), metric="success", ylabel="success rate")
 plots.show(fig, f"{FIGURES}/fig4_success_curves.png")
+
+# %% [markdown]
+# ## Fig. 4 in numbers
+# Per setting and method, the average over the chain of the windowed success rate and
+# return: at the end (each seed's last 5 logged points; the mean over seeds, [min, max])
+# and over the whole run (its mean: how early a method learns).
+
+# %%
+for metric in ("success", "reward"):
+    print(f"{metric}: end [min, max over seeds] | mean over the run")
+    for row in analysis.curve_summary(skills, metric=metric):
+        print(f"  {row['model']} | {row['method']:16s} seeds {','.join(map(str, row['seeds']))} "
+              f"({row['env_steps'] / 1e6:.2f} M steps): {row['final']:7.2f} [{row['final_min']:.2f}, "
+              f"{row['final_max']:.2f}] | {row['area']:7.2f} [{row['area_min']:.2f}, {row['area_max']:.2f}]")
 
 # %% [markdown]
 # ## Deterministic success of the trained skills
@@ -89,8 +111,8 @@ else:
 
 # %%
 if planners:
-    per_run = {"planner": {f"{method}: {run.path}": [run] for method, found in planners["planner"].items()
-                           for run in found}}
+    per_run = {"planner": {f"{method}: {run.path}": [run] for methods in planners.values()
+                           for method, found in methods.items() for run in found}}
     fig = plots.plot_training_curves(analysis.curve_groups(per_run), metric="success", ylabel="success rate",
                                      only=["mean"])
     plots.show(fig, f"{FIGURES}/planner_success_curve.png")

@@ -27,6 +27,13 @@ def test_every_fig4_config_exists_for_both_chains_and_validates():
     assert len(chain_configs) == 2 * (1 + len(FIG4_VARIANTS))  # the hierarchy's: test_hierarchy.py
 
 
+def test_fig4_script_runs_every_variant():
+    """experiments/fig4.sh's `all` is the list of Fig. 4 variants (a new config is not left out)."""
+    script = open(os.path.join(ROOT, "experiments", "fig4.sh")).read()
+    line, = [l for l in script.splitlines() if l.startswith('[ "$variants" = all ]')]
+    assert tuple(line.split('variants="')[1].rstrip('"').split()) == FIG4_VARIANTS
+
+
 def test_paper_architectures_and_roman_hyperparameters():
     hiker = configs.get("skill1")
     assert (hiker.actor_network, hiker.critic_network, hiker.hidden) == ("dykan", "dykan", (16, 16, 16))

@@ -71,3 +71,25 @@ def test_updates_only_until_update_until_and_every_update_every(smooth_layer):
     chex.assert_trees_all_equal(update(variables, 10), variables)  # second half of training: no-op
     with pytest.raises(ValueError, match="qr_pivot"):
         kan.update_grid(module, variables, 0, x, method="svd")
+
+
+def test_pivoted_qr_is_lapack_gelsy_and_the_ridge_bounds_qr():
+    """On a rank-deficient design (heavy-tailed inputs leave end bases almost without
+    samples), "qr_pivot" gives LAPACK gelsy's minimum-norm solution (what pykan's lstsq
+    calls) at rcond eps * max(N, J), and "qr"'s tiny ridge keeps the coefficients smaller
+    still."""
+    scipy_linalg = pytest.importorskip("scipy.linalg")
+    rng = np.random.default_rng(0)
+    n = 1280
+    x = (rng.standard_normal((n, 1)) ** 5).astype(np.float32)
+    step = (x.max() - x.min()) / (NUM_BASIS - 3)
+    design = np.asarray(bspline_basis(jnp.asarray(x), jnp.asarray([x.min() - 3 * step]), jnp.asarray([step]),
+                                      NUM_BASIS, 3))[:, 0, :]
+    target = rng.standard_normal((n, 4)).astype(np.float32)
+    ours = np.asarray(kan._lstsq_qr_pivot(jnp.asarray(design), jnp.asarray(target)))
+    gelsy, _, rank, _ = scipy_linalg.lstsq(design.astype(np.float64), target.astype(np.float64),
+                                           cond=np.finfo(np.float32).eps * max(n, NUM_BASIS), lapack_driver="gelsy")
+    assert rank < NUM_BASIS  # some bases are dropped
+    np.testing.assert_allclose(ours, gelsy, rtol=1e-3, atol=1e-3 * np.abs(gelsy).max())
+    ridge = np.asarray(kan._lstsq_qr(jnp.asarray(design), jnp.asarray(target), 1e-6))
+    assert np.abs(ridge).max() < np.abs(ours).max()

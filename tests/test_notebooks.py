@@ -147,11 +147,62 @@ def test_runs_group_by_method_and_seed_with_a_band(tmp_path):
     runs, finetunes = analysis.split_finetunes(runs)
     assert [r.path for r in finetunes] == [str(finetune)]
     groups = analysis.group_runs(runs)
-    assert list(groups) == ["skill model 1"]
-    (method, seeds), = groups["skill model 1"].items()
+    model = f"skill model 1 · {config['backend']}, {config['num_envs']} worlds"
+    assert list(groups) == [model]
+    (method, seeds), = groups[model].items()
     assert method == "DyKAN λ=0.1" and [r.seed for r in seeds] == [0, 1]
     curves = [plots.series(r.columns, "reward_window/mean") for r in seeds]
     x, mid, lo, hi = plots.seed_band(curves)
     assert len(x) and np.all(lo <= mid) and np.all(mid <= hi)
     fig = plots.plot_training_curves(analysis.curve_groups(groups))
     assert any(len(ax.collections) for ax in fig.axes)  # the band is drawn
+
+
+def test_run_bundle_round_trips_and_keeps_settings_apart(tmp_path):
+    """pack_runs keeps a sweep's curves in one gzipped JSON that load_runs reads back as the
+    same runs (config, curve columns to 4 digits, NaN kept); runs of another number of worlds
+    are another model row, not a seed; curve_summary's end value is the mean of the last
+    points and lies inside its min-max over seeds."""
+    import numpy as np
+
+    from hiker_jax import analysis, plots
+
+    shipped = ROOT / "results" / "h100-2026-12-12" / "skill1"
+    config = json.loads((shipped / "config.json").read_text())
+    paths = []
+    for seed, worlds in ((0, 128), (1, 128), (0, 512)):
+        run = tmp_path / "sweep" / f"skill1_mlp_seed{seed}_w{worlds}"
+        run.mkdir(parents=True)
+        shutil.copy(shipped / "metrics.csv", run / "metrics.csv")
+        (run / "config.json").write_text(json.dumps({**config, "seed": seed, "num_envs": worlds,
+                                                     "actor_network": "mlp", "critic_network": "mlp"}))
+        (run / "train.log").write_text("...\ndone: it\nwall_s 12\n")
+        paths.append(str(run))
+    with pytest.raises(ValueError, match="runs.json.gz"):
+        analysis.pack_runs(paths, str(tmp_path / "sweep.json"))
+    with pytest.raises(ValueError, match="not a run directory"):
+        analysis.pack_runs([str(tmp_path)], str(tmp_path / "x.runs.json.gz"))
+    out = tmp_path / "kept" / "sweep.runs.json.gz"
+    out.parent.mkdir()
+    analysis.pack_runs(paths, str(out), note="test")
+    first_bytes = out.read_bytes()
+    analysis.pack_runs(paths, str(out), note="test")
+    assert out.read_bytes() == first_bytes  # reproducible: no timestamp inside
+    loaded = analysis.load_runs([str(out.parent)])
+    assert [r.path for r in loaded] == sorted(f"{out}:{os.path.normpath(p)}" for p in paths)
+    original, first = analysis.load_run(paths[0]), loaded[0]  # paths[0] sorts first
+    assert first.config == original.config
+    for key in ("env_steps", "success_window/mean", "reward_window/mean"):
+        a, b = original.columns[key], first.columns[key]
+        assert np.array_equal(np.isnan(a), np.isnan(b))
+        np.testing.assert_allclose(b[~np.isnan(b)], a[~np.isnan(a)], rtol=1e-3)
+    assert "reward_window/mean" in first.columns and "bc_loss" not in first.columns
+    groups = analysis.group_runs(loaded)
+    assert sorted(groups) == [f"skill model 1 · {config['backend']}, 128 worlds",
+                              f"skill model 1 · {config['backend']}, 512 worlds"]
+    row, = [r for r in analysis.curve_summary(groups) if "128" in r["model"]]
+    assert row["method"] == "MLP" and row["seeds"] == [0, 1]
+    ends = [np.mean(plots.series(r.columns, "success_window/mean")[1][-5:]) for r in loaded
+            if r.config["num_envs"] == 128]
+    assert row["final"] == pytest.approx(float(np.mean(ends)))
+    assert row["final_min"] <= row["final"] <= row["final_max"] and 0.0 <= row["area"] <= 1.0

@@ -229,3 +229,26 @@ def test_actor_learning_rate_sets_the_actors_step_only():
     moved = lambda k: max(float(np.max(np.abs(a - b))) for a, b in zip(jax.tree.leaves(after[k]), jax.tree.leaves(before[k])))  # noqa: E731
     assert moved("actor") < 1e-7 and moved("log_std") < 1e-7
     assert moved("critic_e") > 1e-5
+
+
+@pytest.mark.parametrize("iterations", [100, 469])
+def test_kan_agents_refit_their_grids_ten_times_in_the_first_half(iterations):
+    """A KAN (2)-(4) agent built for a run of `iterations` refits its grids
+    KAN_GRID_UPDATES times, all at ends of iterations of the first half, whatever the
+    run's length (refitting after every optimiser step diverged; the paper: first half)."""
+    config = configs.with_overrides(configs.get("skill2_kan_qr"), dict(hidden=(4,)))
+    per_iteration = config.num_epochs * config.num_minibatches
+    actor = actor_critic.build(config, 6, 4, iterations).actor
+    x = jax.random.normal(jax.random.PRNGKey(0), (64, 6))
+    variables = actor.module.init(jax.random.PRNGKey(1), x)
+
+    def step(v, i):  # what training does after optimiser step i (counted from 1)
+        new = actor.update(v, i, x)
+        return new, new["grid"]["layer_0"]["num_updates"]
+
+    _, counts = jax.jit(lambda v: jax.lax.scan(step, v, jnp.arange(1, iterations * per_iteration + 1)))(variables)
+    counts = np.asarray(counts)
+    refit_steps = np.flatnonzero(np.diff(np.concatenate([[0], counts]))) + 1
+    assert len(refit_steps) == actor_critic.KAN_GRID_UPDATES
+    assert np.all(refit_steps % per_iteration == 0)  # after an iteration's last step
+    assert refit_steps[-1] <= iterations * per_iteration // 2

@@ -96,13 +96,17 @@ class ActorCritic:
         return out
 
 
+KAN_GRID_UPDATES = 10  # grid refits of a KAN (2)-(4) in a run (pykan's grid_update_num)
+
+
 def build(config, observation_size: int, action_size: int, total_iterations: int) -> ActorCritic:
     """Networks of the configured types from the registry.
 
     The `step` the networks' `update` sees counts optimiser steps (num_epochs x
     num_minibatches per training iteration), so KAN refits stop after half of the
     run's total_iterations (paper V-A: grids are updated only during the first half of
-    training)."""
+    training), KAN_GRID_UPDATES times in that half, at the end of iterations (and as
+    many times in a behaviour-cloning start, whose steps count the same way)."""
     from hiker_jax.nn import registry
 
     def overrides(name: str) -> dict:
@@ -113,7 +117,14 @@ def build(config, observation_size: int, action_size: int, total_iterations: int
                 if getattr(config, key) is not None:
                     kw[key] = getattr(config, key)
         if name.startswith("kan_qr"):
-            kw["update_until"] = total_iterations * config.num_epochs * config.num_minibatches // 2
+            updates_per_iteration = config.num_epochs * config.num_minibatches
+            kw["update_until"] = total_iterations * updates_per_iteration // 2 + 1  # the half's last step too
+            # KAN_GRID_UPDATES refits spread over that first half, each at the end of an
+            # iteration (on its rollout's states), as pykan refits grid_update_num = 10 times:
+            # refitting after every optimiser step made every KAN (2)-(4) run at 128 worlds
+            # diverge in its BC start, and costs a least-squares solve per channel each time.
+            every = max(1, (total_iterations // 2) // KAN_GRID_UPDATES)
+            kw["update_every"] = every * updates_per_iteration
         if name == "multi_critic":
             kw["num_heads"] = len(config.subtasks)
         return kw

@@ -161,9 +161,11 @@ class Trainer:
     def pretrain(self, ts: TrainState, demos: dict) -> tuple[TrainState, dict]:
         """config.bc_pretrain_steps supervised BC steps on the actor before any rollout
         (Adam at bc_pretrain_learning_rate, minibatches of the PPO minibatch size, each
-        followed by the networks' `update` on the minibatch, as in training). The
+        followed by the networks' `update`, as in training). The
         normaliser first absorbs the demonstration states so the actor learns on the
-        inputs it will see. Returns the state and {"bc_pretrain_loss": (steps,)}."""
+        inputs it will see. A KAN's refit sees an iteration's worth of demonstration states
+        (steps_per_iteration, as its refits in training see a rollout), not the minibatch.
+        Returns the state and {"bc_pretrain_loss": (steps,)}."""
         cfg = self.config
         stats = normalize.update(ts.obs_stats, demos["obs"]) if cfg.normalize_observations else ts.obs_stats
         batch = self.steps_per_iteration // cfg.num_minibatches
@@ -179,7 +181,11 @@ class Trainer:
             loss, grads = jax.value_and_grad(self._bc_loss)(params["actor"], net_state, x, a)
             updates, opt_state = optimizer.update(grads, opt_state)
             params = dict(params, actor=optax.apply_updates(params["actor"], updates))
-            params, net_state = self.agent.update_state(params, net_state, i, x)
+            # (networks whose update ignores its input, DyKAN and MLPs, never compute this)
+            # (fold_in: the minibatches' draws stay those of runs before this refit sample)
+            refit_x = self._normalize(stats, demos["obs"][jax.random.randint(
+                jax.random.fold_in(key, 1), (self.steps_per_iteration,), 0, n_demo)])
+            params, net_state = self.agent.update_state(params, net_state, i, refit_x)
             return (params, net_state, opt_state), loss
 
         rng, key = jax.random.split(ts.rng)
