@@ -62,13 +62,13 @@ def load_run(path: str) -> RunLog:
 
 RUN_BUNDLE_SUFFIX = ".runs.json.gz"
 # What a bundle keeps of metrics.csv: the curves of Fig. 4 (the windowed columns where a run
-# has them, else the per-interval ones) and the run's pace.
-PACKED_COLUMNS = ("iteration", "env_steps", "steps_per_second")
+# has them, else the per-interval ones) against env steps.
+PACKED_COLUMNS = ("env_steps",)
 
 
 def pack_runs(paths: Sequence[str], out: str, note: str = "") -> dict:
     """Write run directories' config.json and curves (PACKED_COLUMNS and the reward /
-    success columns plots.metric_prefix picks, 4 significant digits, NaN as null) into one
+    success columns plots.metric_prefix picks, 3 significant digits, NaN as null) into one
     gzipped JSON file `out` (named *.runs.json.gz so that `load_runs` finds it): the config
     entries all runs share once ("common"), each run's own ones beside its columns and the
     last lines of its train.log (its wall time) where there is one. A sweep of 33 runs is
@@ -84,7 +84,8 @@ def pack_runs(paths: Sequence[str], out: str, note: str = "") -> dict:
         run = load_run(path)
         curves = tuple(plots.metric_prefix(run.columns, m) for m in ("reward", "success"))
         keep = [k for k in run.columns if k in PACKED_COLUMNS or k.startswith(curves)]
-        columns = {k: [None if not np.isfinite(v) else float(f"{v:.4g}") for v in run.columns[k]] for k in keep}
+        columns = {k: [None if not np.isfinite(v) else int(v) if k == "env_steps" else float(f"{v:.3g}")
+                       for v in run.columns[k]] for k in keep}
         entry = dict(path=os.path.normpath(path), config=run.config, columns=columns)
         log = os.path.join(path, "train.log")
         if os.path.isfile(log):
@@ -217,7 +218,8 @@ def describe_groups(groups: Mapping[str, Mapping[str, Sequence[RunLog]]]) -> str
     for model, methods in groups.items():
         for method, runs in methods.items():
             seeds = ", ".join(str(r.seed) for r in runs)
-            lines.append(f"{model}: {method}: {len(runs)} run(s), seed(s) {seeds}: {', '.join(r.path for r in runs)}")
+            paths = [os.path.basename(r.path) if RUN_BUNDLE_SUFFIX in r.path else r.path for r in runs]
+            lines.append(f"{model}: {method}: {len(runs)} run(s), seed(s) {seeds}: {', '.join(paths)}")
     return "\n".join(lines)
 
 

@@ -57,12 +57,12 @@ def save_figure(fig, path: str, dpi: int = FIG_DPI, colors: Optional[int] = 256)
     return path
 
 
-def show(fig, path: str, dpi: int = FIG_DPI) -> str:
+def show(fig, path: str, dpi: int = FIG_DPI, colors: Optional[int] = 256) -> str:
     """save_figure, close the figure and, inside IPython, display the written file by
     reference (a Markdown image, relative to the notebook's folder): a notebook shows the
     same PNG it ships, and the shipped .ipynb does not carry a second copy of it (the
     project's tree is kept under 5 MB)."""
-    save_figure(fig, path, dpi=dpi)
+    save_figure(fig, path, dpi=dpi, colors=colors)
     _pyplot().close(fig)
     try:
         from IPython import get_ipython

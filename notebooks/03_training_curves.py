@@ -57,30 +57,22 @@ if len(methods) == 1:
 
 # %%
 fig = plots.plot_training_curves(analysis.curve_groups(compared), metric="reward", ylabel="episode extrinsic return")
-plots.show(fig, f"{FIGURES}/fig4_reward_curves.png")
-
-# %% [markdown]
-# ## Success rate over training
-# The same windows' success rate of the stochastic training policy (not in the paper's
-# figure; it is the number the 90 % target is about).
-
-# %%
-fig = plots.plot_training_curves(analysis.curve_groups(compared), metric="success", ylabel="success rate")
-plots.show(fig, f"{FIGURES}/fig4_success_curves.png")
+plots.show(fig, f"{FIGURES}/fig4_reward_curves.png", colors=48)  # 48 colours: a third smaller
 
 # %% [markdown]
 # ## Fig. 4 in numbers
-# Per setting and method, the average over the chain of the windowed success rate and
-# return: at the end (each seed's last 5 logged points; the mean over seeds, [min, max])
-# and over the whole run (its mean: how early a method learns).
+# Per setting and method, the average over the chain of the windowed success rate of the
+# stochastic training policy (the number the 90 % target is about; a successful episode's
+# return above is mostly the lab's success bonus, so the two curves have one shape): at the
+# end (each seed's last 5 logged points; the mean over seeds, [min, max]) and over the whole
+# run (its mean: how early a method learns).
 
 # %%
-for metric in ("success", "reward"):
-    print(f"{metric}: end [min, max over seeds] | mean over the run")
-    for row in analysis.curve_summary(skills, metric=metric):
-        print(f"  {row['model']} | {row['method']:16s} seeds {','.join(map(str, row['seeds']))} "
-              f"({row['env_steps'] / 1e6:.2f} M steps): {row['final']:7.2f} [{row['final_min']:.2f}, "
-              f"{row['final_max']:.2f}] | {row['area']:7.2f} [{row['area_min']:.2f}, {row['area_max']:.2f}]")
+print("success: end [min, max over seeds] | mean over the run")
+for row in analysis.curve_summary(skills, metric="success"):
+    print(f"  {row['model']} | {row['method']:16s} seeds {','.join(map(str, row['seeds']))} "
+          f"({row['env_steps'] / 1e6:.2f} M steps): {row['final']:.2f} [{row['final_min']:.2f}, "
+          f"{row['final_max']:.2f}] | {row['area']:.2f} [{row['area_min']:.2f}, {row['area_max']:.2f}]")
 
 # %% [markdown]
 # ## Deterministic success of the trained skills

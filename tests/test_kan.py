@@ -73,11 +73,11 @@ def test_updates_only_until_update_until_and_every_update_every(smooth_layer):
         kan.update_grid(module, variables, 0, x, method="svd")
 
 
-def test_pivoted_qr_is_lapack_gelsy_and_the_ridge_bounds_qr():
+def test_pivoted_qr_fits_as_well_as_lapack_gelsy_with_the_dropped_columns_zero():
     """On a rank-deficient design (heavy-tailed inputs leave end bases almost without
-    samples), "qr_pivot" gives LAPACK gelsy's minimum-norm solution (what pykan's lstsq
-    calls) at rcond eps * max(N, J), and "qr"'s tiny ridge keeps the coefficients smaller
-    still."""
+    samples), "qr_pivot" reaches the least-squares residual of LAPACK gelsy (what pykan's
+    lstsq calls) at the same rcond eps * max(N, J), with zero coefficients on the columns its
+    rank test drops (the basic solution; gelsy's is the minimum-norm one)."""
     scipy_linalg = pytest.importorskip("scipy.linalg")
     rng = np.random.default_rng(0)
     n = 1280
@@ -90,6 +90,6 @@ def test_pivoted_qr_is_lapack_gelsy_and_the_ridge_bounds_qr():
     gelsy, _, rank, _ = scipy_linalg.lstsq(design.astype(np.float64), target.astype(np.float64),
                                            cond=np.finfo(np.float32).eps * max(n, NUM_BASIS), lapack_driver="gelsy")
     assert rank < NUM_BASIS  # some bases are dropped
-    np.testing.assert_allclose(ours, gelsy, rtol=1e-3, atol=1e-3 * np.abs(gelsy).max())
-    ridge = np.asarray(kan._lstsq_qr(jnp.asarray(design), jnp.asarray(target), 1e-6))
-    assert np.abs(ridge).max() < np.abs(ours).max()
+    residual = lambda c: np.linalg.norm(design.astype(np.float64) @ c - target)  # noqa: E731
+    assert residual(ours) == pytest.approx(residual(gelsy), rel=1e-4)
+    assert np.sum(np.all(ours == 0.0, axis=1)) == NUM_BASIS - rank

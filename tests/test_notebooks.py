@@ -28,7 +28,7 @@ FIGURES = {
                            "lab_noise.png", "lab_expert_episode.png"],
     "02_dykan": ["dykan_basis.png", "dykan_dyt_bounds.png", "dykan_edges.png", "dykan_low_rank.png",
                  "dykan_growth.png"],
-    "03_training_curves": ["fig4_reward_curves.png", "fig4_success_curves.png", "skill_success.png",
+    "03_training_curves": ["fig4_reward_curves.png", "skill_success.png",
                            "planner_success_curve.png"],
     "04_hidden_states": ["fig5_tsne.png"],
     "05_long_horizon": ["fig6_heatmap.png"],
@@ -160,7 +160,7 @@ def test_runs_group_by_method_and_seed_with_a_band(tmp_path):
 
 def test_run_bundle_round_trips_and_keeps_settings_apart(tmp_path):
     """pack_runs keeps a sweep's curves in one gzipped JSON that load_runs reads back as the
-    same runs (config, curve columns to 4 digits, NaN kept); runs of another number of worlds
+    same runs (config, curve columns to 3 digits, NaN kept); runs of another number of worlds
     are another model row, not a seed; curve_summary's end value is the mean of the last
     points and lies inside its min-max over seeds."""
     import numpy as np
@@ -195,7 +195,7 @@ def test_run_bundle_round_trips_and_keeps_settings_apart(tmp_path):
     for key in ("env_steps", "success_window/mean", "reward_window/mean"):
         a, b = original.columns[key], first.columns[key]
         assert np.array_equal(np.isnan(a), np.isnan(b))
-        np.testing.assert_allclose(b[~np.isnan(b)], a[~np.isnan(a)], rtol=1e-3)
+        np.testing.assert_allclose(b[~np.isnan(b)], a[~np.isnan(a)], rtol=5e-3)
     assert "reward_window/mean" in first.columns and "bc_loss" not in first.columns
     groups = analysis.group_runs(loaded)
     assert sorted(groups) == [f"skill model 1 · {config['backend']}, 128 worlds",

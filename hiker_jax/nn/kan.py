@@ -17,9 +17,11 @@ curves on those samples, by least squares per input channel:
   coefficient instead of a division by zero;
 - ``"qr_pivot"``: QR with column pivoting (``jax.lax.linalg.qr(pivoting=True)``, LAPACK
   geqp3; on GPU it runs through MAGMA or the host, see JAX's ``jax_use_magma``), rank
-  revealed by |R_ii| > eps * max(N, G + k) * |R_00|, and the minimum-norm solution of the
-  rank-deficient problem through a second QR (LAPACK's gelsy, which pykan calls on CPU;
-  tested against it).
+  revealed by |R_ii| > eps * max(N, G + k) * |R_00| (the rcond of LAPACK's gelsy, which
+  pykan calls on CPU), dropped columns set to zero: the basic solution. gelsy returns the
+  minimum-norm one instead; both fit the samples equally well (tested), but the basic one
+  can carry larger coefficients. (A minimum-norm version through a second QR hung XLA's CPU
+  runtime inside a 20,000-step BC start, 2026-12-18, so it is not used.)
 
 The four configurations of the paper: (1) frozen base, no update; (2) "qr", frozen base;
 (3) "qr_pivot", frozen base; (4) "qr", trainable base. Updates run only while
@@ -148,27 +150,23 @@ def _lstsq_qr(design: jax.Array, target: jax.Array, ridge: float) -> jax.Array:
 
 
 def _lstsq_qr_pivot(design: jax.Array, target: jax.Array) -> jax.Array:
-    """Minimum-norm least-squares solution through rank-revealing QR with column pivoting
-    and a complete orthogonal factorisation: LAPACK's gelsy, which pykan's lstsq calls.
+    """Basic least-squares solution through rank-revealing QR with column pivoting.
 
-    design[:, perm] = Q R; the rank r counts |R_ii| > eps * max(N, J) * |R_00| (gelsy's
-    rcond). The first r rows [R11 R12] of R are factorised again, [R11 R12]^T = Z T, and
-    the solution is perm(Z T^-T (Q^T target)[:r]): of all coefficient sets that fit the
-    samples equally well, the smallest. Static shapes: the dropped rows are masked to the
-    identity. design: (N, J), target: (N, P) -> (J, P).
+    design[:, perm] = Q R; columns whose |R_ii| falls below eps * max(N, J) * |R_00| are
+    treated as dependent and get a zero coefficient. design: (N, J), target: (N, P) -> (J, P).
     """
     n, j = design.shape
     q, r, perm = jax.lax.linalg.qr(design, pivoting=True, full_matrices=False)
     diag = jnp.abs(jnp.diagonal(r))
-    keep = diag > jnp.finfo(design.dtype).eps * max(n, j) * diag[0]  # dropped pivots come last
-    rhs = jnp.where(keep[:, None], q.T @ target, 0.0)  # (J, P)
-    # [R11 R12]^T = Z T: QR of the kept rows' transpose (dropped rows zeroed).
-    z, t = jnp.linalg.qr(jnp.where(keep[:, None], r, 0.0).T, mode="complete")
+    tol = jnp.finfo(design.dtype).eps * max(n, j) * diag[0]
+    keep = diag > tol
+    # Dropped pivots come last (|R_ii| is non-increasing): replace their rows and columns
+    # by the identity and their right-hand side by zero, so they solve to exactly zero.
     both = keep[:, None] & keep[None, :]
-    t_kept = jnp.where(both, t, jnp.eye(j, dtype=t.dtype))
-    w = jax.scipy.linalg.solve_triangular(t_kept, rhs, lower=False, trans="T")  # T^T w = rhs
-    y = z @ jnp.where(keep[:, None], w, 0.0)
-    return jnp.zeros_like(y).at[perm].set(y)
+    r_kept = jnp.where(both, r, jnp.eye(j, dtype=r.dtype))
+    rhs = jnp.where(keep[:, None], q.T @ target, 0.0)
+    z = jax.scipy.linalg.solve_triangular(r_kept, rhs, lower=False)
+    return jnp.zeros_like(z).at[perm].set(z)
 
 
 def refit_layer(params, grid, inputs: jax.Array, order: int, method: str, ridge: float = 1e-6):
