@@ -12,8 +12,8 @@
 # (JOBS, default all), 2,048 worlds each, ENV_STEPS default 3.2 M; three seeds x 11 variants
 # x 2 chains is 66 runs, two per ~10-minute call. On a CPU (BACKEND=mujoco) JOBS=2 runs at
 # a time, 128 worlds each (C MuJoCo runs ~4,000 env steps/s there on 2 cores, faster than at
-# 512), ENV_STEPS default 0.6 M. A run that already finished (its train.log ends with
-# "done:") is skipped, so a cut sweep resumes where it stopped.
+# 512), ENV_STEPS default 0.6 M. A run that already finished (its train.log has train.py's
+# "done:" line) is skipped, so the same command resumes a cut sweep.
 set -uo pipefail
 chain="$1"; seeds="$2"; minutes="$3"; shift 3
 variants="$*"
@@ -54,6 +54,7 @@ one_run() {  # RUN_DIR: train it unless its log says it finished
 }
 export -f one_run; export common
 echo $runs | tr ' ' '\n' | xargs -P "$jobs" -I{} bash -c 'one_run {}'
-python3 -c "import sys; from hiker_jax import analysis; analysis.pack_runs(sys.argv[2:], sys.argv[1], note=sys.argv[1])" \
-  "$out/fig4_${chain}.runs.json.gz" $(for r in $runs; do [ -f "$r/metrics.csv" ] && echo "$r"; done)
+python3 -c "import sys; from hiker_jax import analysis; analysis.pack_runs(sys.argv[3:], sys.argv[1], note=sys.argv[2])" \
+  "$out/fig4_${chain}.runs.json.gz" "experiments/fig4.sh $chain \"$seeds\" $minutes: $common" \
+  $(for r in $runs; do [ -f "$r/metrics.csv" ] && echo "$r"; done)
 ls -la "$out"

@@ -71,8 +71,9 @@ def pack_runs(paths: Sequence[str], out: str, note: str = "") -> dict:
     success columns plots.metric_prefix picks, 3 significant digits, NaN as null) into one
     gzipped JSON file `out` (named *.runs.json.gz so that `load_runs` finds it): the config
     entries all runs share once ("common"), each run's own ones beside its columns and the
-    last lines of its train.log (its wall time) where there is one. A sweep of 33 runs is
-    ~30 KB. Returns the bundle. Raises ValueError for a path that is not a run directory."""
+    last lines of its train.log (its wall time) where there is one (28 runs of 469
+    iterations, logged every 10: 22 KB). Returns the bundle. Raises ValueError for a path
+    that is not a run directory."""
     import gzip
 
     if not out.endswith(RUN_BUNDLE_SUFFIX):
