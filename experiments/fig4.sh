@@ -13,7 +13,9 @@
 # x 2 chains is 66 runs, two per ~10-minute call. On a CPU (BACKEND=mujoco) JOBS=2 runs at
 # a time, 128 worlds each (C MuJoCo runs ~4,000 env steps/s there on 2 cores, faster than at
 # 512), ENV_STEPS default 0.6 M. A run that already finished (its train.log has train.py's
-# "done:" line) is skipped, so the same command resumes a cut sweep.
+# "done:" line) is skipped, so the same command resumes a cut sweep. MERGE=BUNDLE (an earlier
+# call's .runs.json.gz, e.g. one kept under results/) carries a sweep over sessions: its runs
+# are skipped too and packed with the new ones.
 set -uo pipefail
 chain="$1"; seeds="$2"; minutes="$3"; shift 3
 variants="$*"
@@ -24,7 +26,18 @@ if [ -d .whl ] && ! python3 -c "import flax, mujoco" 2>/dev/null; then  # the GP
   export PYTHONPATH=/tmp/site:$PWD
 fi
 backend="${BACKEND:-$(python3 -c "import jax; print('mjx' if jax.default_backend() == 'gpu' else 'mujoco')")}"
-n=$(( $(echo $variants | wc -w) * $(echo $seeds | wc -w) ))
+packed=""  # runs an earlier call packed into $MERGE
+if [ -n "${MERGE:-}" ]; then
+  packed=$(python3 -c "import sys; from hiker_jax import analysis; print(' '.join(analysis.bundle_run_paths(sys.argv[1])))" "$MERGE") || exit 1
+fi
+runs=""; todo=""
+for seed in $seeds; do for v in $variants; do
+  run="runs/fig4/${chain}_${v}_seed${seed}"; runs="$runs $run"
+  if [ -f "$run/train.log" ] && grep -q "^done:" "$run/train.log"; then echo "skip $run (finished)"
+  elif echo " $packed " | grep -qF " $run "; then echo "skip $run (in $MERGE)"
+  else todo="$todo $run"; fi
+done; done
+n=$(echo $todo | wc -w)
 if [ "$backend" = mjx ]; then
   jobs="${JOBS:-$n}"; worlds="${WORLDS:-2048}"; steps="${ENV_STEPS:-3200000}"
   export XLA_PYTHON_CLIENT_MEM_FRACTION=$(python3 -c "print(round(0.84 / max(1, $jobs), 2))")
@@ -33,19 +46,16 @@ else
 fi
 export PYTHONUNBUFFERED=1
 demos="runs/demos/${chain/skill/chain}_200.npz"
-if [ ! -f "$demos" ]; then
+if [ "$n" -gt 0 ] && [ ! -f "$demos" ]; then
   subtasks=$([ "$chain" = skill1 ] && echo "1 3 5 7" || echo "2 4 6")
   python3 -m envs.lab.demos --subtasks $subtasks --episodes 200 --noise 0.5 --seed ${chain#skill} --out "$demos" 2>&1 | grep -v -i warp
 fi
 # The recipe of the shipped skills (RESULTS.md, Skills), the same for every variant.
 common="backend=$backend num_envs=$worlds max_minutes=$minutes total_env_steps=$steps bc_pretrain_steps=20000 bc_strength=1.0 bc_steps=4000000 init_log_std=-2.0 critic_warmup_iterations=10 freeze_obs_stats=true log_every_iterations=10 checkpoint_every_iterations=100000 demos=$demos"
-echo "fig4: $chain, seeds $seeds, variants $variants; $jobs at a time; $common"
-runs=""
-for seed in $seeds; do for v in $variants; do runs="$runs runs/fig4/${chain}_${v}_seed${seed}"; done; done
-one_run() {  # RUN_DIR: train it unless its log says it finished
+echo "fig4: $chain, seeds $seeds, variants $variants; $n to train, $jobs at a time; $common"
+one_run() {  # RUN_DIR: train it (its log in RUN_DIR/train.log, with the wall time)
   local run="$1" name seed
   name=$(basename "$run"); seed=${name##*_seed}; name=${name%_seed*}
-  if [ -f "$run/train.log" ] && grep -q "^done:" "$run/train.log"; then echo "skip $run (finished)"; return; fi
   rm -rf "$run"; mkdir -p "$run"
   local start=$SECONDS
   python3 train.py --config "$name" --seed "$seed" --out "$run" --no-progress --set $common > "$run.log" 2>&1
@@ -53,8 +63,9 @@ one_run() {  # RUN_DIR: train it unless its log says it finished
   echo "$run: $(grep -c . "$run/metrics.csv" 2>/dev/null) rows, $((SECONDS - start)) s"
 }
 export -f one_run; export common
-echo $runs | tr ' ' '\n' | xargs -P "$jobs" -I{} bash -c 'one_run {}'
-python3 -c "import sys; from hiker_jax import analysis; analysis.pack_runs(sys.argv[3:], sys.argv[1], note=sys.argv[2])" \
-  "$out/fig4_${chain}.runs.json.gz" "experiments/fig4.sh $chain \"$seeds\" $minutes: $common" \
+[ "$n" -gt 0 ] && echo $todo | tr ' ' '\n' | xargs -P "$jobs" -I{} bash -c 'one_run {}'
+mkdir -p "$out"
+python3 -c "import sys; from hiker_jax import analysis; analysis.pack_runs(sys.argv[4:], sys.argv[1], note=sys.argv[2], merge=sys.argv[3].split())" \
+  "$out/fig4_${chain}.runs.json.gz" "experiments/fig4.sh $chain \"$seeds\" $minutes: $common" "${MERGE:-}" \
   $(for r in $runs; do [ -f "$r/metrics.csv" ] && echo "$r"; done)
 ls -la "$out"

@@ -66,14 +66,34 @@ RUN_BUNDLE_SUFFIX = ".runs.json.gz"
 PACKED_COLUMNS = ("env_steps",)
 
 
-def pack_runs(paths: Sequence[str], out: str, note: str = "") -> dict:
+def _read_bundle(path: str) -> tuple[str, list[dict]]:
+    """A pack_runs file's note and its runs as stored, each with its whole config."""
+    import gzip
+
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"{path}: no such run bundle")
+    with gzip.open(path, "rt") as f:
+        data = json.load(f)
+    return data.get("note", ""), [dict(r, config={**data["common"], **r["config"]}) for r in data["runs"]]
+
+
+def bundle_run_paths(path: str) -> list[str]:
+    """The run directories (as packed, e.g. runs/fig4/skill2_mlp_seed0) a bundle holds."""
+    return [r["path"] for r in _read_bundle(path)[1]]
+
+
+def pack_runs(paths: Sequence[str], out: str, note: str = "", merge: Sequence[str] = ()) -> dict:
     """Write run directories' config.json and curves (PACKED_COLUMNS and the reward /
     success columns plots.metric_prefix picks, 3 significant digits, NaN as null) into one
     gzipped JSON file `out` (named *.runs.json.gz so that `load_runs` finds it): the config
     entries all runs share once ("common"), each run's own ones beside its columns and the
     last lines of its train.log (its wall time) where there is one (28 runs of 469
-    iterations, logged every 10: 22 KB). Returns the bundle. Raises ValueError for a path
-    that is not a run directory."""
+    iterations, logged every 10: 22 KB). `merge`: earlier bundles whose runs join these
+    (a sweep finished over several sessions; their notes, the commands, are kept after
+    `note`, one a line), a run directory in `paths` replacing the
+    bundled run of the same path. Runs are kept sorted by path. Returns the bundle. Raises
+    ValueError for a path that is not a run directory, FileNotFoundError for a missing
+    bundle."""
     import gzip
 
     if not out.endswith(RUN_BUNDLE_SUFFIX):
@@ -93,10 +113,16 @@ def pack_runs(paths: Sequence[str], out: str, note: str = "") -> dict:
             with open(log) as f:
                 entry["log_tail"] = [line.strip() for line in f if line.strip()][-3:]
         runs.append(entry)
+    fresh, notes = {r["path"] for r in runs}, [note] if note else []
+    for bundle in merge:
+        old_note, old_runs = _read_bundle(bundle)
+        runs.extend(r for r in old_runs if r["path"] not in fresh)
+        notes += [n for n in old_note.split("\n") if n and n not in notes]
+    runs.sort(key=lambda r: r["path"])
     shared = {k: v for k, v in runs[0]["config"].items() if all(r["config"].get(k, ()) == v for r in runs)} if runs else {}
     for r in runs:
         r["config"] = {k: v for k, v in r["config"].items() if k not in shared}
-    bundle = dict(note=note, common=shared, runs=runs)
+    bundle = dict(note="\n".join(notes), common=shared, runs=runs)
     text = json.dumps(bundle, separators=(",", ":"))
     with open(out, "wb") as f, gzip.GzipFile(fileobj=f, mode="wb", mtime=0) as z:  # mtime 0: same bytes each time
         z.write(text.encode())
@@ -106,14 +132,10 @@ def pack_runs(paths: Sequence[str], out: str, note: str = "") -> dict:
 def load_bundle(path: str) -> list[RunLog]:
     """The runs of a pack_runs file, each RunLog's path "BUNDLE:RUN_PATH" and its config
     the shared entries with its own."""
-    import gzip
-
-    with gzip.open(path, "rt") as f:
-        data = json.load(f)
-    return [RunLog(path=f"{path}:{r['path']}", config={**data["common"], **r["config"]},
+    return [RunLog(path=f"{path}:{r['path']}", config=r["config"],
                    columns={k: np.array([np.nan if v is None else v for v in col], float)
                             for k, col in r["columns"].items()})
-            for r in data["runs"]]
+            for r in _read_bundle(path)[1]]
 
 
 def load_runs(roots: Sequence[str]) -> list[RunLog]:

@@ -34,6 +34,40 @@ def test_fig4_script_runs_every_variant():
     assert tuple(line.split('variants="')[1].rstrip('"').split()) == FIG4_VARIANTS
 
 
+def test_fig4_script_skips_the_runs_of_an_earlier_bundle_and_packs_them_with_its_own(tmp_path, monkeypatch):
+    """MERGE=BUNDLE carries a sweep over sessions: runs the bundle holds are not trained again
+    (no demonstrations made either), a finished run directory is not retrained, and the new
+    bundle holds both."""
+    import shutil
+
+    from hiker_jax import analysis
+
+    shipped = os.path.join(ROOT, "results", "h100-2026-12-12", "skill2")
+    monkeypatch.chdir(tmp_path)
+    for seed in (0, 1):
+        run = os.path.join("runs", "fig4", f"skill2_mlp_seed{seed}")
+        os.makedirs(run)
+        shutil.copy(os.path.join(shipped, "metrics.csv"), run)
+        with open(os.path.join(shipped, "config.json")) as f:
+            config = {**json.load(f), "seed": seed, "actor_network": "mlp", "critic_network": "mlp"}
+        with open(os.path.join(run, "config.json"), "w") as f:
+            json.dump(config, f)
+    analysis.pack_runs([os.path.join("runs", "fig4", "skill2_mlp_seed0")], "earlier.runs.json.gz", note="call 1")
+    shutil.rmtree(os.path.join("runs", "fig4", "skill2_mlp_seed0"))  # a new session: only the bundle is left
+    with open(os.path.join("runs", "fig4", "skill2_mlp_seed1", "train.log"), "w") as f:
+        f.write("done: 10 iterations\n")
+    env = {**os.environ, "BACKEND": "mujoco", "OUT": "out", "MERGE": "earlier.runs.json.gz",
+           "PATH": os.path.dirname(sys.executable) + os.pathsep + os.environ["PATH"]}
+    done = subprocess.run(["bash", os.path.join(ROOT, "experiments", "fig4.sh"), "skill2", "0 1", "1", "mlp"],
+                          env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert "skip runs/fig4/skill2_mlp_seed0 (in earlier.runs.json.gz)" in done.stdout
+    assert "skip runs/fig4/skill2_mlp_seed1 (finished)" in done.stdout and "0 to train" in done.stdout
+    assert not os.path.exists(os.path.join("runs", "demos"))
+    bundle = os.path.join("out", "fig4_skill2.runs.json.gz")
+    assert analysis.bundle_run_paths(bundle) == [os.path.join("runs", "fig4", f"skill2_mlp_seed{s}") for s in (0, 1)]
+
+
 def test_paper_architectures_and_roman_hyperparameters():
     hiker = configs.get("skill1")
     assert (hiker.actor_network, hiker.critic_network, hiker.hidden) == ("dykan", "dykan", (16, 16, 16))

@@ -206,3 +206,40 @@ def test_run_bundle_round_trips_and_keeps_settings_apart(tmp_path):
             if r.config["num_envs"] == 128]
     assert row["final"] == pytest.approx(float(np.mean(ends)))
     assert row["final_min"] <= row["final"] <= row["final_max"] and 0.0 <= row["area"] <= 1.0
+
+    # A sweep finished over two sessions: the second call's bundle merges the first's, its
+    # own run replacing the bundled one of the same path, and keeps both commands.
+    first_part = tmp_path / "first.runs.json.gz"
+    analysis.pack_runs(paths[:2], str(first_part), note="call 1")
+    assert analysis.bundle_run_paths(str(first_part)) == sorted(os.path.normpath(p) for p in paths[:2])
+    merged = tmp_path / "merged.runs.json.gz"
+    bundle = analysis.pack_runs(paths[1:], str(merged), note="call 2", merge=[str(first_part)])
+    assert bundle["note"] == "call 2\ncall 1"
+    assert analysis.bundle_run_paths(str(merged)) == sorted(os.path.normpath(p) for p in paths)
+    assert {r.path.split(":")[-1]: r.config for r in analysis.load_runs([str(merged)])} == {
+        r.path.split(":")[-1]: r.config for r in loaded}
+    with pytest.raises(FileNotFoundError, match="no such run bundle"):
+        analysis.pack_runs(paths, str(merged), merge=[str(tmp_path / "missing.runs.json.gz")])
+
+
+def test_fig4_table_lists_every_method_of_a_bundle_in_the_papers_order():
+    """experiments/fig4_table.py (RESULTS.md's Fig. 4 table) over the shipped chain-2 sweep:
+    one row per method, the paper's order, success inside its seeds' range."""
+    import re
+    import subprocess
+    import sys
+
+    bundle = ROOT / "results" / "cpu-2026-12-18" / "fig4_skill2.runs.json.gz"
+    done = subprocess.run([sys.executable, str(ROOT / "experiments" / "fig4_table.py"), str(bundle)],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    rows = [l for l in done.stdout.splitlines() if l.startswith("| ") and not l.startswith("| method")]
+    methods = [r.split(" | ")[0][2:] for r in rows]
+    assert methods[:4] == ["DyKAN λ=0.2", "DyKAN λ=0.1", "DyKAN λ=0.05", "DyKAN w/o DyT"]
+    assert methods[-3:] == ["MLP", "multi-critic MLP", "MLP + DyT"] and len(methods) == 11
+    for row in rows:
+        mean, lo, hi = map(int, re.search(r"\*\*(\d+)\*\* \[(\d+), (\d+)\]", row).groups())
+        assert lo <= mean <= hi
+    missing = subprocess.run([sys.executable, str(ROOT / "experiments" / "fig4_table.py"), "/no/such/dir"],
+                             capture_output=True, text=True, timeout=120)
+    assert missing.returncode != 0 and "no runs under /no/such/dir" in missing.stderr

@@ -1,0 +1,104 @@
+"""Fig. 4's table (RESULTS.md) from run bundles or run directories, as Markdown.
+
+    python experiments/fig4_table.py results/cpu-2026-12-18/fig4_skill2.runs.json.gz
+
+One table per setting (skill model, backend, worlds, normaliser: analysis.setting_label):
+per method the seeds, the windowed success at the end (each seed's mean over its last 5
+logged points, then mean [min, max] over seeds), over the whole run (the curve's mean), per
+manipulation at the end, the windowed return at the end, and the wall seconds per run (from
+train.log's last line, where kept).
+"""
+from __future__ import annotations
+
+import argparse
+import re
+from typing import Sequence
+
+import numpy as np
+
+from hiker_jax import analysis, plots
+
+
+def _end(run: analysis.RunLog, key: str, last: int = 5) -> float:
+    _, y = plots.series(run.columns, key)
+    return float(np.mean(y[-last:])) if len(y) else float("nan")
+
+
+# The paper's order of Fig. 4's methods (analysis.method_label's names); others follow.
+METHOD_ORDER = ("DyKAN λ=0.2", "DyKAN λ=0.1", "DyKAN λ=0.05", "DyKAN w/o DyT", "KAN (1)", "KAN (2)",
+                "KAN (3)", "KAN (4)", "MLP", "multi-critic MLP", "MLP + DyT")
+
+
+def table(runs: Sequence[analysis.RunLog], walls: dict[str, float]) -> str:
+    """Markdown tables of `runs` grouped by setting and method; `walls` maps run path to wall s."""
+    lines = []
+    groups = analysis.group_runs(runs)
+    summary = {(r["model"], r["method"]): r for r in analysis.curve_summary(groups)}
+    for model, methods in groups.items():
+        first = next(iter(methods.values()))[0]
+        subtasks = sorted(k.split("/", 1)[1] for k in first.columns
+                          if k.startswith("success_window/") and k != "success_window/mean")
+        steps = min(r["env_steps"] for (m, _), r in summary.items() if m == model)
+        names = " / ".join(s.split("_", 1)[1].replace("_", " ") for s in subtasks)
+        lines += [f"**{model}**, {steps / 1e6:.2f} M env steps", "",
+                  f"| method | seeds | success at the end, % | over the run, % | {names} at the end, % "
+                  "| return at the end | wall s per run |",
+                  "|---|---|---:|---:|---:|---:|---:|"]
+        order = sorted(methods, key=lambda m: (METHOD_ORDER.index(m) if m in METHOD_ORDER else len(METHOD_ORDER), m))
+        for method in order:
+            group = methods[method]
+            row = summary.get((model, method))
+            if row is None:
+                continue
+            per_task = " / ".join(f"{100 * np.mean([_end(r, f'success_window/{s}') for r in group]):.0f}"
+                                  for s in subtasks)
+            ret = int(round(np.mean([_end(r, "reward_window/mean") for r in group])))  # int: no "-0"
+            wall = [walls[r.path] for r in group if r.path in walls]
+            wall_text = f"{min(wall):.0f}-{max(wall):.0f}" if wall else "-"
+            lines.append(
+                f"| {method} | {', '.join(map(str, sorted(row['seeds'])))} "
+                f"| **{100 * row['final']:.0f}** [{100 * row['final_min']:.0f}, {100 * row['final_max']:.0f}] "
+                f"| {100 * row['area']:.0f} [{100 * row['area_min']:.0f}, {100 * row['area_max']:.0f}] "
+                f"| {per_task} | {ret} | {wall_text} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def wall_seconds(roots: Sequence[str]) -> dict[str, float]:
+    """Run path (as load_runs names it) -> wall seconds from the kept train.log tail."""
+    import gzip
+    import json
+    import os
+
+    walls = {}
+    for root in roots:
+        if root.endswith(analysis.RUN_BUNDLE_SUFFIX):
+            with gzip.open(root, "rt") as f:
+                runs = json.load(f)["runs"]
+            tails = {f"{root}:{r['path']}": r.get("log_tail", ()) for r in runs}
+        else:
+            tails = {}
+            for d in analysis.find_runs([root]):
+                log = os.path.join(d, "train.log")
+                if os.path.isfile(log):
+                    with open(log) as f:
+                        tails[d] = f.read().splitlines()[-3:]
+        for path, tail in tails.items():
+            for line in tail:
+                if m := re.match(r"wall_s (\d+)", line.strip()):
+                    walls[path] = float(m.group(1))
+    return walls
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("roots", nargs="+", help="run bundles (*.runs.json.gz) or folders of run directories")
+    args = parser.parse_args(argv)
+    runs, _ = analysis.split_finetunes(analysis.load_runs(args.roots))
+    if not runs:
+        raise SystemExit(f"no runs under {' '.join(args.roots)}")
+    print(table(runs, wall_seconds(args.roots)))
+
+
+if __name__ == "__main__":
+    main()
