@@ -12,10 +12,11 @@ record it).
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import os
 import re
+
+from hiker_jax import plots
 
 ROMAN_STEPS = {"skill": (16e6, 320e6), "planner": (240e6, 240e6)}
 
@@ -30,8 +31,7 @@ def wall_seconds(run: str):
 
 
 def last_row(run: str) -> dict:
-    with open(os.path.join(run, "metrics.csv")) as f:
-        rows = list(csv.DictReader(f))
+    rows = plots.metrics_rows(os.path.join(run, "metrics.csv"))
     return rows[-1] if rows else {}
 
 

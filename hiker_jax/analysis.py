@@ -45,11 +45,12 @@ class RunLog:
 
 
 def find_runs(roots: Sequence[str]) -> list[str]:
-    """Every directory under `roots` (or a root itself) holding config.json and metrics.csv, sorted."""
+    """Every directory under `roots` (or a root itself) holding config.json and metrics.csv
+    (or metrics.csv.gz), sorted."""
     found = set()
     for root in roots:
         for d, _, files in os.walk(root):
-            if "config.json" in files and "metrics.csv" in files:
+            if "config.json" in files and ("metrics.csv" in files or "metrics.csv.gz" in files):
                 found.add(os.path.normpath(d))
     return sorted(found)
 
@@ -100,7 +101,7 @@ def pack_runs(paths: Sequence[str], out: str, note: str = "", merge: Sequence[st
         raise ValueError(f"{out}: a run bundle's name ends with {RUN_BUNDLE_SUFFIX}")
     runs = []
     for path in paths:
-        if not (os.path.isfile(os.path.join(path, "config.json")) and os.path.isfile(os.path.join(path, "metrics.csv"))):
+        if not (os.path.isfile(os.path.join(path, "config.json")) and plots.has_metrics(path)):
             raise ValueError(f"{path}: not a run directory (config.json and metrics.csv)")
         run = load_run(path)
         curves = tuple(plots.metric_prefix(run.columns, m) for m in ("reward", "success"))

@@ -85,11 +85,27 @@ def manipulation_label(key: str) -> str:
 
 
 # ------------------------------------------------------------------------------ run logs
-def read_metrics(csv_path: str) -> dict[str, np.ndarray]:
-    """A run's metrics.csv as {column: float array}; empty cells (nothing measured in the
-    interval) are NaN, columns that are not numbers are left out."""
+def metrics_rows(csv_path: str) -> list[dict]:
+    """A run's metrics.csv rows as dicts; where only CSV_PATH.gz exists (a run kept under
+    results/ compressed), that file."""
+    import gzip
+
+    if not os.path.exists(csv_path) and os.path.exists(csv_path + ".gz"):
+        with gzip.open(csv_path + ".gz", "rt", newline="") as f:
+            return list(csv.DictReader(f))
     with open(csv_path, newline="") as f:
-        rows = list(csv.DictReader(f))
+        return list(csv.DictReader(f))
+
+
+def has_metrics(run_dir: str) -> bool:
+    """Whether a run directory has its metrics.csv (or metrics.csv.gz)."""
+    return any(os.path.isfile(os.path.join(run_dir, f)) for f in ("metrics.csv", "metrics.csv.gz"))
+
+
+def read_metrics(csv_path: str) -> dict[str, np.ndarray]:
+    """A run's metrics.csv (or its .gz, metrics_rows) as {column: float array}; empty cells
+    (nothing measured in the interval) are NaN, columns that are not numbers are left out."""
+    rows = metrics_rows(csv_path)
     columns = {}
     for key in (rows[0] if rows else {}):
         try:

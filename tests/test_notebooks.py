@@ -243,3 +243,31 @@ def test_fig4_table_lists_every_method_of_a_bundle_in_the_papers_order():
     missing = subprocess.run([sys.executable, str(ROOT / "experiments" / "fig4_table.py"), "/no/such/dir"],
                              capture_output=True, text=True, timeout=120)
     assert missing.returncode != 0 and "no runs under /no/such/dir" in missing.stderr
+
+
+def test_a_run_kept_with_its_metrics_gzipped_reads_as_the_csv(tmp_path):
+    """results/ keeps long runs' metrics.csv gzipped (metrics.csv.gz): find_runs finds them
+    and load_run / experiments/cost.py read the same numbers as from the CSV."""
+    import gzip
+    import subprocess
+    import sys
+
+    import numpy as np
+
+    from hiker_jax import analysis
+
+    shipped = ROOT / "results" / "h100-2026-12-12" / "skill1"
+    run = tmp_path / "kept"
+    run.mkdir()
+    for name in ("config.json", "train.log"):  # train.log: cost.py's wall time
+        shutil.copy(shipped / name, run / name)
+    (run / "metrics.csv.gz").write_bytes(gzip.compress((shipped / "metrics.csv").read_bytes()))
+    assert analysis.find_runs([str(tmp_path)]) == [str(run)]
+    plain, packed = analysis.load_run(str(shipped)), analysis.load_run(str(run))
+    assert plain.columns.keys() == packed.columns.keys()
+    for key, column in plain.columns.items():
+        np.testing.assert_array_equal(column, packed.columns[key])
+    costs = [subprocess.run([sys.executable, str(ROOT / "experiments" / "cost.py"), str(r), "--card", "H100"],
+                            capture_output=True, text=True, timeout=120) for r in (shipped, run)]
+    assert all(c.returncode == 0 for c in costs), costs[1].stderr
+    assert costs[0].stdout.replace(str(shipped), "RUN") == costs[1].stdout.replace(str(run), "RUN")
