@@ -67,5 +67,5 @@ export -f one_run; export common
 mkdir -p "$out"
 python3 -c "import sys; from hiker_jax import analysis; analysis.pack_runs(sys.argv[4:], sys.argv[1], note=sys.argv[2], merge=sys.argv[3].split())" \
   "$out/fig4_${chain}.runs.json.gz" "experiments/fig4.sh $chain \"$seeds\" $minutes: $common" "${MERGE:-}" \
-  $(for r in $runs; do [ -f "$r/metrics.csv" ] && echo "$r"; done)
+  $(for r in $runs; do { [ -f "$r/metrics.csv" ] || [ -f "$r/metrics.csv.gz" ]; } && echo "$r"; done)
 ls -la "$out"

@@ -24,11 +24,6 @@ def _end(run: analysis.RunLog, key: str, last: int = 5) -> float:
     return float(np.mean(y[-last:])) if len(y) else float("nan")
 
 
-# The paper's order of Fig. 4's methods (analysis.method_label's names); others follow.
-METHOD_ORDER = ("DyKAN λ=0.2", "DyKAN λ=0.1", "DyKAN λ=0.05", "DyKAN w/o DyT", "KAN (1)", "KAN (2)",
-                "KAN (3)", "KAN (4)", "MLP", "multi-critic MLP", "MLP + DyT")
-
-
 def table(runs: Sequence[analysis.RunLog], walls: dict[str, float]) -> str:
     """Markdown tables of `runs` grouped by setting and method; `walls` maps run path to wall s."""
     lines = []
@@ -44,9 +39,7 @@ def table(runs: Sequence[analysis.RunLog], walls: dict[str, float]) -> str:
                   f"| method | seeds | success at the end, % | over the run, % | {names} at the end, % "
                   "| return at the end | wall s per run |",
                   "|---|---|---:|---:|---:|---:|---:|"]
-        order = sorted(methods, key=lambda m: (METHOD_ORDER.index(m) if m in METHOD_ORDER else len(METHOD_ORDER), m))
-        for method in order:
-            group = methods[method]
+        for method, group in methods.items():  # the paper's order (analysis.group_runs)
             row = summary.get((model, method))
             if row is None:
                 continue

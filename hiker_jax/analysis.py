@@ -221,18 +221,27 @@ def setting_label(config: Mapping) -> str:
     return label + (", held normaliser" if config.get("freeze_obs_stats") else "")
 
 
+# The paper's order of Fig. 4's methods (method_label's names).
+FIG4_METHODS = ("DyKAN λ=0.2", "DyKAN λ=0.1", "DyKAN λ=0.05", "DyKAN w/o DyT", "KAN (1)", "KAN (2)",
+                "KAN (3)", "KAN (4)", "MLP", "multi-critic MLP", "MLP + DyT")
+
+
 def group_runs(runs: Sequence[RunLog]) -> dict[str, dict[str, list[RunLog]]]:
-    """{model: {method (method_label): [runs, by seed]}}, models and methods in order of
-    first appearance; a model is chain_label and setting_label ("skill model 2 · mujoco,
+    """{model: {method (method_label): [runs, by seed]}}, models in order of first
+    appearance, methods in the paper's Fig. 4 order (FIG4_METHODS; others after, in order of
+    first appearance); a model is chain_label and setting_label ("skill model 2 · mujoco,
     128 worlds, held normaliser"), so that runs of other worlds or recipes are not taken for
     seeds of one curve. Two runs of one method with the same seed are both kept."""
     groups: dict[str, dict[str, list[RunLog]]] = {}
     for run in runs:
         model = f"{chain_label(run.config)} · {setting_label(run.config)}"
         groups.setdefault(model, {}).setdefault(method_label(run.config), []).append(run)
-    for methods in groups.values():
+    rank = {m: i for i, m in enumerate(FIG4_METHODS)}
+    for model, methods in groups.items():
         for seeds in methods.values():
             seeds.sort(key=lambda r: (r.seed, r.path))
+        order = sorted(enumerate(methods), key=lambda im: (rank.get(im[1], len(rank)), im[0]))
+        groups[model] = {m: methods[m] for _, m in order}
     return groups
 
 

@@ -199,6 +199,12 @@ def plot_training_curves(groups: Mapping[str, Mapping[str, Sequence[Mapping[str,
     methods = list(dict.fromkeys(m for r in rows for m in groups[r]))
     colours = {m: f"C{i % 10}" for i, m in enumerate(methods)}
     styles = {m: ("-", "--", ":")[(i // 10) % 3] for i, m in enumerate(methods)}  # > 10 methods: dashed
+    # One legend entry per method; its seed count per row where rows differ ("seeds: 2, 3").
+    labels = {}
+    for m in methods:
+        counts = [len(groups[r][m]) for r in rows if m in groups[r]]
+        labels[m] = (f"{m} ({counts[0]} seed{'s' if counts[0] > 1 else ''})" if len(set(counts)) == 1
+                     else f"{m} (seeds: {', '.join(map(str, counts))})")
     keys = {}
     for r in rows:
         found = [curve_keys(c, metric_prefix(c, metric)) for seeds in groups[r].values() for c in seeds]
@@ -218,7 +224,7 @@ def plot_training_curves(groups: Mapping[str, Mapping[str, Sequence[Mapping[str,
                 if not len(x):
                     continue
                 n = len(seeds)
-                ax.plot(x, mid, color=colours[m], ls=styles[m], lw=1.3, label=f"{m} ({n} seed{'s' if n > 1 else ''})")
+                ax.plot(x, mid, color=colours[m], ls=styles[m], lw=1.3, label=labels[m])
                 if n > 1:
                     ax.fill_between(x, lo, hi, color=colours[m], alpha=0.12, lw=0)
             ax.set_title(f"{r}: {manipulation_label(key)}" if j == 0 else manipulation_label(key), fontsize=9)

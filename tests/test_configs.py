@@ -47,7 +47,7 @@ def test_fig4_script_skips_the_runs_of_an_earlier_bundle_and_packs_them_with_its
     for seed in (0, 1):
         run = os.path.join("runs", "fig4", f"skill2_mlp_seed{seed}")
         os.makedirs(run)
-        shutil.copy(os.path.join(shipped, "metrics.csv"), run)
+        shutil.copy(os.path.join(shipped, "metrics.csv.gz"), run)
         with open(os.path.join(shipped, "config.json")) as f:
             config = {**json.load(f), "seed": seed, "actor_network": "mlp", "critic_network": "mlp"}
         with open(os.path.join(run, "config.json"), "w") as f:

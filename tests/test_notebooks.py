@@ -136,12 +136,12 @@ def test_runs_group_by_method_and_seed_with_a_band(tmp_path):
     for seed in (0, 1):
         run = tmp_path / f"skill1_seed{seed}"
         run.mkdir()
-        shutil.copy(shipped / "metrics.csv", run / "metrics.csv")
+        shutil.copy(shipped / "metrics.csv.gz", run / "metrics.csv.gz")
         config = json.loads((shipped / "config.json").read_text())
         (run / "config.json").write_text(json.dumps({**config, "seed": seed}))
     finetune = tmp_path / "skill1_finetune"
     finetune.mkdir()
-    shutil.copy(shipped / "metrics.csv", finetune / "metrics.csv")
+    shutil.copy(shipped / "metrics.csv.gz", finetune / "metrics.csv.gz")
     (finetune / "config.json").write_text(json.dumps({**config, "seed": 0, "init_from": "elsewhere"}))
     runs = [analysis.load_run(d) for d in analysis.find_runs([str(tmp_path)])]
     runs, finetunes = analysis.split_finetunes(runs)
@@ -173,7 +173,7 @@ def test_run_bundle_round_trips_and_keeps_settings_apart(tmp_path):
     for seed, worlds in ((0, 128), (1, 128), (0, 512)):
         run = tmp_path / "sweep" / f"skill1_mlp_seed{seed}_w{worlds}"
         run.mkdir(parents=True)
-        shutil.copy(shipped / "metrics.csv", run / "metrics.csv")
+        shutil.copy(shipped / "metrics.csv.gz", run / "metrics.csv.gz")
         (run / "config.json").write_text(json.dumps({**config, "seed": seed, "num_envs": worlds,
                                                      "actor_network": "mlp", "critic_network": "mlp"}))
         (run / "train.log").write_text("...\ndone: it\nwall_s 12\n")
@@ -256,18 +256,21 @@ def test_a_run_kept_with_its_metrics_gzipped_reads_as_the_csv(tmp_path):
 
     from hiker_jax import analysis
 
-    shipped = ROOT / "results" / "h100-2026-12-12" / "skill1"
-    run = tmp_path / "kept"
-    run.mkdir()
-    for name in ("config.json", "train.log"):  # train.log: cost.py's wall time
-        shutil.copy(shipped / name, run / name)
-    (run / "metrics.csv.gz").write_bytes(gzip.compress((shipped / "metrics.csv").read_bytes()))
-    assert analysis.find_runs([str(tmp_path)]) == [str(run)]
-    plain, packed = analysis.load_run(str(shipped)), analysis.load_run(str(run))
-    assert plain.columns.keys() == packed.columns.keys()
+    shipped = ROOT / "results" / "h100-2026-12-12" / "skill1"  # kept gzipped
+    assert not (shipped / "metrics.csv").exists()
+    plain_run, kept = tmp_path / "plain", tmp_path / "kept"
+    for run in (plain_run, kept):
+        run.mkdir()
+        for name in ("config.json", "train.log"):  # train.log: cost.py's wall time
+            shutil.copy(shipped / name, run / name)
+    (plain_run / "metrics.csv").write_bytes(gzip.decompress((shipped / "metrics.csv.gz").read_bytes()))
+    shutil.copy(shipped / "metrics.csv.gz", kept / "metrics.csv.gz")
+    assert analysis.find_runs([str(tmp_path)]) == [str(kept), str(plain_run)]
+    plain, packed = analysis.load_run(str(plain_run)), analysis.load_run(str(kept))
+    assert plain.columns.keys() == packed.columns.keys() and len(plain.columns["env_steps"]) > 10
     for key, column in plain.columns.items():
         np.testing.assert_array_equal(column, packed.columns[key])
     costs = [subprocess.run([sys.executable, str(ROOT / "experiments" / "cost.py"), str(r), "--card", "H100"],
-                            capture_output=True, text=True, timeout=120) for r in (shipped, run)]
+                            capture_output=True, text=True, timeout=120) for r in (plain_run, kept)]
     assert all(c.returncode == 0 for c in costs), costs[1].stderr
-    assert costs[0].stdout.replace(str(shipped), "RUN") == costs[1].stdout.replace(str(run), "RUN")
+    assert costs[0].stdout.replace(str(plain_run), "RUN") == costs[1].stdout.replace(str(kept), "RUN")
