@@ -59,16 +59,12 @@ def table(runs: Sequence[analysis.RunLog], walls: dict[str, float]) -> str:
 
 def wall_seconds(roots: Sequence[str]) -> dict[str, float]:
     """Run path (as load_runs names it) -> wall seconds from the kept train.log tail."""
-    import gzip
-    import json
     import os
 
     walls = {}
     for root in roots:
         if root.endswith(analysis.RUN_BUNDLE_SUFFIX):
-            with gzip.open(root, "rt") as f:
-                runs = json.load(f)["runs"]
-            tails = {f"{root}:{r['path']}": r.get("log_tail", ()) for r in runs}
+            tails = {f"{root}:{r['path']}": r.get("log_tail", ()) for r in analysis.read_bundle(root)[1]}
         else:
             tails = {}
             for d in analysis.find_runs([root]):

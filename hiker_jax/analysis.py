@@ -67,7 +67,7 @@ RUN_BUNDLE_SUFFIX = ".runs.json.gz"
 PACKED_COLUMNS = ("env_steps",)
 
 
-def _read_bundle(path: str) -> tuple[str, list[dict]]:
+def read_bundle(path: str) -> tuple[str, list[dict]]:
     """A pack_runs file's note and its runs as stored, each with its whole config."""
     import gzip
 
@@ -80,7 +80,7 @@ def _read_bundle(path: str) -> tuple[str, list[dict]]:
 
 def bundle_run_paths(path: str) -> list[str]:
     """The run directories (as packed, e.g. runs/fig4/skill2_mlp_seed0) a bundle holds."""
-    return [r["path"] for r in _read_bundle(path)[1]]
+    return [r["path"] for r in read_bundle(path)[1]]
 
 
 def pack_runs(paths: Sequence[str], out: str, note: str = "", merge: Sequence[str] = ()) -> dict:
@@ -116,7 +116,7 @@ def pack_runs(paths: Sequence[str], out: str, note: str = "", merge: Sequence[st
         runs.append(entry)
     fresh, notes = {r["path"] for r in runs}, [note] if note else []
     for bundle in merge:
-        old_note, old_runs = _read_bundle(bundle)
+        old_note, old_runs = read_bundle(bundle)
         runs.extend(r for r in old_runs if r["path"] not in fresh)
         notes += [n for n in old_note.split("\n") if n and n not in notes]
     runs.sort(key=lambda r: r["path"])
@@ -136,7 +136,7 @@ def load_bundle(path: str) -> list[RunLog]:
     return [RunLog(path=f"{path}:{r['path']}", config=r["config"],
                    columns={k: np.array([np.nan if v is None else v for v in col], float)
                             for k, col in r["columns"].items()})
-            for r in _read_bundle(path)[1]]
+            for r in read_bundle(path)[1]]
 
 
 def load_runs(roots: Sequence[str]) -> list[RunLog]:
