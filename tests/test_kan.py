@@ -73,23 +73,25 @@ def test_updates_only_until_update_until_and_every_update_every(smooth_layer):
         kan.update_grid(module, variables, 0, x, method="svd")
 
 
-def test_pivoted_qr_fits_as_well_as_lapack_gelsy_with_the_dropped_columns_zero():
-    """On a rank-deficient design (heavy-tailed inputs leave end bases almost without
-    samples), "qr_pivot" reaches the least-squares residual of LAPACK gelsy (what pykan's
-    lstsq calls) at the same rcond eps * max(N, J), with zero coefficients on the columns its
-    rank test drops (the basic solution; gelsy's is the minimum-norm one)."""
+@pytest.mark.parametrize("power", [5, 7, 9])
+def test_pivoted_qr_is_lapack_gelsy(power):
+    """On rank-deficient designs (heavy-tailed inputs leave end bases almost without
+    samples), "qr_pivot" returns LAPACK gelsy's solution (what pykan's lstsq calls on a CPU)
+    at torch's float32 rcond eps * max(N, J): the same rank and the same minimum-norm
+    coefficients, so also gelsy's residual."""
     scipy_linalg = pytest.importorskip("scipy.linalg")
-    rng = np.random.default_rng(0)
+    rng = np.random.default_rng(power)
     n = 1280
-    x = (rng.standard_normal((n, 1)) ** 5).astype(np.float32)
+    x = (rng.standard_normal((n, 1)) ** power).astype(np.float32)
     step = (x.max() - x.min()) / (NUM_BASIS - 3)
     design = np.asarray(bspline_basis(jnp.asarray(x), jnp.asarray([x.min() - 3 * step]), jnp.asarray([step]),
                                       NUM_BASIS, 3))[:, 0, :]
     target = rng.standard_normal((n, 4)).astype(np.float32)
-    ours = np.asarray(kan._lstsq_qr_pivot(jnp.asarray(design), jnp.asarray(target)))
+    ours = np.asarray(jax.jit(kan._lstsq_qr_pivot)(jnp.asarray(design), jnp.asarray(target)))
     gelsy, _, rank, _ = scipy_linalg.lstsq(design.astype(np.float64), target.astype(np.float64),
                                            cond=np.finfo(np.float32).eps * max(n, NUM_BASIS), lapack_driver="gelsy")
     assert rank < NUM_BASIS  # some bases are dropped
+    np.testing.assert_allclose(ours, gelsy, rtol=0, atol=1e-4 * np.abs(gelsy).max())
     residual = lambda c: np.linalg.norm(design.astype(np.float64) @ c - target)  # noqa: E731
-    assert residual(ours) == pytest.approx(residual(gelsy), rel=1e-4)
-    assert np.sum(np.all(ours == 0.0, axis=1)) == NUM_BASIS - rank
+    assert residual(ours) == pytest.approx(residual(gelsy), rel=1e-5)
+    assert residual(ours) <= np.linalg.norm(target)  # never worse than zero coefficients

@@ -15,13 +15,14 @@ curves on those samples, by least squares per input channel:
 - ``"qr"``: Householder QR of the design matrix (``jnp.linalg.qr``), with a tiny ridge
   (rows sqrt(ridge * N) * I appended) so basis functions without samples get a zero
   coefficient instead of a division by zero;
-- ``"qr_pivot"``: QR with column pivoting (``jax.lax.linalg.qr(pivoting=True)``, LAPACK
-  geqp3; on GPU it runs through MAGMA or the host, see JAX's ``jax_use_magma``), rank
-  revealed by |R_ii| > eps * max(N, G + k) * |R_00| (the rcond of LAPACK's gelsy, which
-  pykan calls on CPU), dropped columns set to zero: the basic solution. gelsy returns the
-  minimum-norm one instead; both fit the samples equally well (tested), but the basic one
-  can carry larger coefficients. (A minimum-norm version through a second QR hung XLA's CPU
-  runtime inside a 20,000-step BC start, 2026-12-18, so it is not used.)
+- ``"qr_pivot"``: LAPACK gelsy's least squares, which pykan's ``torch.linalg.lstsq`` runs
+  on CPU: QR with column pivoting (``jax.lax.linalg.qr(pivoting=True)``, LAPACK geqp3; on
+  GPU through MAGMA or the host, see JAX's ``jax_use_magma``), the rank decided by the
+  condition number of the leading triangular block against 1 / rcond, rcond =
+  eps * max(N, G + k), and the minimum-norm solution of that rank (tested against
+  scipy's gelsy). An earlier version kept pivots by |R_ii| > rcond |R_00| and returned the
+  basic solution (dropped columns zero): its coefficients blew up and every KAN (3) run
+  failed (2026-12-18).
 
 The four configurations of the paper: (1) frozen base, no update; (2) "qr", frozen base;
 (3) "qr_pivot", frozen base; (4) "qr", trainable base. Updates run only while
@@ -150,22 +151,41 @@ def _lstsq_qr(design: jax.Array, target: jax.Array, ridge: float) -> jax.Array:
 
 
 def _lstsq_qr_pivot(design: jax.Array, target: jax.Array) -> jax.Array:
-    """Basic least-squares solution through rank-revealing QR with column pivoting.
+    """Least squares as LAPACK gelsy (what pykan's ``torch.linalg.lstsq`` calls on a CPU).
 
-    design[:, perm] = Q R; columns whose |R_ii| falls below eps * max(N, J) * |R_00| are
-    treated as dependent and get a zero coefficient. design: (N, J), target: (N, P) -> (J, P).
+    QR with column pivoting, design[:, perm] = Q R; the rank r is the size of the largest
+    leading block R[:r, :r] whose condition number stays below 1 / rcond, rcond =
+    eps * max(N, J) (torch's default for float32); the solution is the minimum-norm one of
+    the first r rows, [R11 R12] z = (Q^T target)[:r], taken through an SVD of those rows
+    (gelsy uses a complete orthogonal factorisation; the result is the same).
+    design: (N, J), target: (N, P) -> (J, P).
     """
     n, j = design.shape
     q, r, perm = jax.lax.linalg.qr(design, pivoting=True, full_matrices=False)
-    diag = jnp.abs(jnp.diagonal(r))
-    tol = jnp.finfo(design.dtype).eps * max(n, j) * diag[0]
-    keep = diag > tol
-    # Dropped pivots come last (|R_ii| is non-increasing): replace their rows and columns
-    # by the identity and their right-hand side by zero, so they solve to exactly zero.
-    both = keep[:, None] & keep[None, :]
-    r_kept = jnp.where(both, r, jnp.eye(j, dtype=r.dtype))
-    rhs = jnp.where(keep[:, None], q.T @ target, 0.0)
-    z = jax.scipy.linalg.solve_triangular(r_kept, rhs, lower=False)
+    rcond = jnp.finfo(design.dtype).eps * max(n, j)
+    index = jnp.arange(j)
+    # The rule of thumb |R_ii| > rcond |R_00| can keep a leading block far worse
+    # conditioned than 1 / rcond; its basic solution then put 1e5-sized coefficients on
+    # bases with almost no samples, and every KAN (3) run diverged in its BC start.
+    # So the rank is decided on the condition number of each leading block (exact here,
+    # through the singular values of the block padded with |R_00| on the diagonal, which
+    # lies inside the block's singular range; gelsy estimates it incrementally).
+    pad = jnp.abs(r[0, 0])
+
+    def inverse_condition(k):  # of R[:k+1, :k+1]
+        inside = (index[:, None] <= k) & (index[None, :] <= k)
+        block = jnp.where(inside, r, jnp.where(index[:, None] == index[None, :], pad, 0.0))
+        singular = jnp.linalg.svd(block, compute_uv=False)
+        return singular[-1] / singular[0]  # NaN for an all-zero design: rank 0
+
+    # lax.map, not vmap: one LAPACK call per block (see refit_layer on batched LAPACK).
+    rank = jnp.sum(jnp.cumprod(jax.lax.map(inverse_condition, index) > rcond))
+    kept = index < rank
+    rows = jnp.where(kept[:, None], r, 0.0)  # [R11 R12; 0 0]: exactly rank r
+    rhs = jnp.where(kept[:, None], q.T @ target, 0.0)
+    u, singular, vt = jnp.linalg.svd(rows, full_matrices=False)
+    inverse = jnp.where(kept, 1.0 / jnp.where(kept, singular, 1.0), 0.0)  # the r nonzero ones
+    z = vt.T @ (inverse[:, None] * (u.T @ rhs))
     return jnp.zeros_like(z).at[perm].set(z)
 
 
@@ -210,7 +230,11 @@ def refit_layer(params, grid, inputs: jax.Array, order: int, method: str, ridge:
         solve = functools.partial(_lstsq_qr, ridge=ridge)
     else:
         solve = _lstsq_qr_pivot
-    new_coef = jax.vmap(solve)(design, target)  # (q, J, p)
+    # One channel at a time (lax.map, not vmap): jaxlib splits a batched LAPACK call over
+    # the CPU thread pool and blocks a pool thread until it is done, so two such calls
+    # running side by side (the actor's and a critic's refits) deadlocked XLA's CPU runtime
+    # on 2 cores (gdb: two ParallelBatchMap waits, 2026-12-18). An unbatched call runs inline.
+    new_coef = jax.lax.map(lambda pair: solve(*pair), (design, target))  # (q, J, p)
     new_coef = jnp.where(movable[:, None, None], new_coef, jnp.swapaxes(coef, 1, 2))
     fitted = jnp.einsum("qnj,qjp->qnp", design, new_coef)
     residual = jnp.sqrt(jnp.sum((fitted - target) ** 2, axis=(1, 2)))
