@@ -165,8 +165,9 @@ def _lstsq_qr_pivot(design: jax.Array, target: jax.Array) -> jax.Array:
     rcond = jnp.finfo(design.dtype).eps * max(n, j)
     index = jnp.arange(j)
     # The rule of thumb |R_ii| > rcond |R_00| can keep a leading block far worse
-    # conditioned than 1 / rcond; its basic solution then put 1e5-sized coefficients on
-    # bases with almost no samples, and every KAN (3) run diverged in its BC start.
+    # conditioned than 1 / rcond; the basic solution it then gave (an earlier version)
+    # fitted worse than zero coefficients in PPO (relative refit error up to 4) and grids
+    # grew to 1e5.
     # So the rank is decided on the condition number of each leading block (exact here,
     # through the singular values of the block padded with |R_00| on the diagonal, which
     # lies inside the block's singular range; gelsy estimates it incrementally).
