@@ -131,6 +131,20 @@ class ConfigError(ValueError):
 # ------------------------------------------------------------------------------------
 # The named configs.
 
+# Fields only the host loop reads (rl/loop.py: when to log, checkpoint and stop; the seed
+# becomes the init key, an argument): the compiled training programs never see them.
+HOST_ONLY_FIELDS = ("seed", "log_every_iterations", "checkpoint_every_iterations", "keep_checkpoints",
+                    "max_minutes")
+
+
+def program_part(config: TrainConfig) -> TrainConfig:
+    """The config with its host-only fields at their defaults: two configs that differ only
+    there compile to the same training programs (rl.trainer.make_trainer keys its compile
+    cache on this, so a resume with another max_minutes reuses the compiled iteration)."""
+    defaults = TrainConfig(name=config.name)
+    return dataclasses.replace(config, **{f: getattr(defaults, f) for f in HOST_ONLY_FIELDS})
+
+
 def _variant(chain: str, **fields) -> TrainConfig:
     subtasks = CHAINS[chain]
     return TrainConfig(subtasks=subtasks, demos=DEFAULT_DEMOS[chain], **fields)

@@ -139,6 +139,27 @@ def test_batch_must_split():
         configs.check_batch(configs.get("skill1"), num_envs=5, num_devices=2)
 
 
+def test_host_only_fields_do_not_change_the_compiled_programs():
+    """Configs that differ only in when the host logs, checkpoints or stops (and the seed,
+    an argument of init) give equal trainers, so compile_trainer's cache reuses one
+    compile; any other field makes a different trainer."""
+    from toy_env import ToyReachEnv
+
+    from hiker_jax.rl import actor_critic
+    from hiker_jax.rl.trainer import make_trainer
+
+    base = configs.with_overrides(configs.get("skill1_mlp"), dict(hidden=(4,), num_envs=4))
+    env = ToyReachEnv(subtasks=(1, 3, 5, 7))
+    agent = actor_critic.build(base, env.observation_size, env.action_size, 4)
+    host = dict(seed=7, log_every_iterations=1, checkpoint_every_iterations=1, keep_checkpoints=9, max_minutes=1e-6)
+    assert set(host) == set(configs.HOST_ONLY_FIELDS)
+    trainer = make_trainer(base, env, agent, 4, use_demos=True)
+    assert make_trainer(dataclasses.replace(base, **host), env, agent, 4, use_demos=True) == trainer
+    assert hash(make_trainer(dataclasses.replace(base, max_minutes=3.0), env, agent, 4, True)) == hash(trainer)
+    for program_field in (dict(gamma=0.9), dict(bc_strength=0.0), dict(freeze_obs_stats=True)):
+        assert make_trainer(dataclasses.replace(base, **program_field), env, agent, 4, True) != trainer
+
+
 def _cli(*args):
     return subprocess.run([sys.executable, "train.py", *args], cwd=ROOT, capture_output=True, text=True, timeout=120)
 

@@ -135,23 +135,22 @@ def test_missing_checkpoint_names_the_path_and_the_command(tmp_path, capsys):
 
 def test_pool_results_do_not_depend_on_the_pool_size():
     """A world that finishes takes the next episode; each episode's result depends only on
-    its key, so 1 world playing 3 episodes in turn equals 3 worlds at once, and moving the
-    last episodes to a narrower pool changes nothing."""
+    its key, so 1 world playing 3 episodes in turn (in any order) equals 3 worlds at once,
+    and moving the last episodes to a narrower pool changes nothing."""
     from envs.lab import LabEnv
     from hiker_jax import evaluation
 
     lab = LabEnv(case=1, noise_cm=1.0, backend="mujoco")
     env, actor = evaluation.method_actor("expert", lab)
     keys, case_index = evaluation.episode_keys(0, [1], 1.0, 3)
-    # 3 worlds at once; 1 world in turn; 2 worlds playing the episodes in reverse order
-    runs = [(3, None), (1, None), (2, np.array([2, 1, 0]))]
-    out = [evaluation.run_pool(evaluation.make_pool_runner(env, actor, [lab.reset], keys, case_index, w, order=o),
-                               jax.random.PRNGKey(0), 3) for w, o in runs]
-    # 3 worlds, the last 2 playing episodes moved to a 2-world tail pool (chunks of 10
-    # decisions, so the move happens while episodes still play)
-    tail = evaluation.play_pool(evaluation.make_pool_runner(env, actor, [lab.reset], keys, case_index, 3),
-                                jax.random.PRNGKey(0), 3, chunk=10, tail_worlds=2,
-                                wait_for_tail=True)
+    wide = evaluation.make_pool_runner(env, actor, [lab.reset], keys, case_index, 3)
+    # 3 worlds at once; 1 world playing the episodes in turn, in reverse order
+    out = [evaluation.run_pool(wide, jax.random.PRNGKey(0), 3),
+           evaluation.run_pool(evaluation.make_pool_runner(env, actor, [lab.reset], keys, case_index, 1,
+                                                           order=np.array([2, 1, 0])), jax.random.PRNGKey(0), 3)]
+    # 3 worlds (the same compiled programs), the last 2 playing episodes moved to a 2-world
+    # tail pool (chunks of 10 decisions, so the move happens while episodes still play)
+    tail = evaluation.play_pool(wide, jax.random.PRNGKey(0), 3, chunk=10, tail_worlds=2, wait_for_tail=True)
     assert tail.tail_from is not None and tail.tail_from >= 1
     out.append((tail.success, tail.length, tail.pointer))
     for other in out[1:]:

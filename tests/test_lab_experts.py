@@ -125,8 +125,8 @@ def test_mjx_backend_gives_the_same_actions():
 
 
 def test_expert_succeeds_on_mjx():
-  """The stateful expert inside one jitted, vmapped MJX rollout (button episodes, the
-  shortest: one MJX compile, ~40 s on CPU)."""
+  """The stateful expert inside one jitted, vmapped MJX rollout (a button episode, the
+  shortest, in one world: one MJX compile, ~30 s on CPU)."""
   env = LabEnv(subtasks=(7,), noise_cm=0.5, backend="mjx")
-  out = jax.device_get(make_rollout(env, scripted_policy(env), steps=120)(jax.random.split(jax.random.PRNGKey(2), 2)))
+  out = jax.device_get(make_rollout(env, scripted_policy(env), steps=120)(jax.random.split(jax.random.PRNGKey(2), 1)))
   assert out["success"].all(), out["length"]

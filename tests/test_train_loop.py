@@ -116,13 +116,22 @@ def test_behaviour_cloning_start_fits_the_demonstrations(tmp_path):
     env, demos = toy_setup()
     config = small_config("skill1", hidden=(8, 8), bc_pretrain_steps=200, bc_pretrain_learning_rate=3e-3)
     agent = actor_critic.build(config, env.observation_size, env.action_size, total_iterations=4)
-    train(config, str(tmp_path / "run"), env=env, demos=demos, agent=agent, stop_after_iterations=1,
+    # the BC start runs before the first iteration: stop there (no iteration is compiled)
+    train(config, str(tmp_path / "run"), env=env, demos=demos, agent=agent, stop_after_iterations=0,
           progress=False, say=lambda m: None)
     losses = np.loadtxt(tmp_path / "run" / "bc_pretrain_loss.csv", skiprows=1)
     assert losses.shape == (200,) and np.all(np.isfinite(losses))
     assert losses[-20:].mean() < 0.5 * losses[:20].mean()
 
 
+def _warmup_setup(env):
+    """The tiny DyKAN set-up (config, agent) the next two tests share (one xdist worker,
+    one trainer: compile_trainer's cache compiles its iteration once)."""
+    config = small_config("skill1", hidden=(8,), critic_warmup_iterations=1)
+    return config, actor_critic.build(config, env.observation_size, env.action_size, total_iterations=4)
+
+
+@pytest.mark.xdist_group("toy_skill1_warmup")
 def test_init_from_copies_the_learned_parts_only(tmp_path):
     """init_from (fine-tuning, e.g. a hand run on the arm): a new run starts from the
     source run's networks, optimiser and normaliser, with its own worlds and counters
@@ -131,8 +140,7 @@ def test_init_from_copies_the_learned_parts_only(tmp_path):
     from hiker_jax.rl.loop import LEARNED, init_learned_from, train
 
     env, demos = toy_setup()
-    config = small_config("skill1", hidden=(8,))
-    agent = actor_critic.build(config, env.observation_size, env.action_size, total_iterations=4)
+    config, agent = _warmup_setup(env)
     src = train(config, str(tmp_path / "src"), env=env, demos=demos, agent=agent, stop_after_iterations=1,
                 progress=False, say=lambda m: None).state
     other = dataclasses.replace(config, num_envs=2 * config.num_envs, seed=config.seed + 1)
@@ -159,14 +167,14 @@ def test_init_from_copies_the_learned_parts_only(tmp_path):
             np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
 
+@pytest.mark.xdist_group("toy_skill1_warmup")
 def test_critic_warmup_keeps_the_actor_and_trains_the_critics():
     """critic_warmup_iterations=1: the first iteration moves the critics (and the
     discriminator) but not the actor's weights or log std; the second moves the actor."""
     from toy_env import toy_setup
 
     env, demos = toy_setup()
-    config = small_config("skill1", hidden=(8,), critic_warmup_iterations=1)
-    agent = actor_critic.build(config, env.observation_size, env.action_size, total_iterations=4)
+    config, agent = _warmup_setup(env)
     trainer = make_trainer(config, env, agent, config.num_envs, use_demos=True)
     mesh = parallel.make_mesh()
     init, iteration, _ = parallel.compile_trainer(trainer, mesh)
@@ -199,7 +207,8 @@ def test_freeze_obs_stats_keeps_the_normaliser_and_needs_a_bc_start():
     env, demos = toy_setup()
     with pytest.raises(configs.ConfigError, match="bc_pretrain_steps"):
         configs.validate(small_config("skill1", freeze_obs_stats=True))
-    config = small_config("skill1", hidden=(8,), freeze_obs_stats=True, bc_pretrain_steps=2)
+    # the normaliser is the trainer's, not the network's: the MLP variant compiles faster
+    config = small_config("skill1_mlp", hidden=(8,), freeze_obs_stats=True, bc_pretrain_steps=2)
     agent = actor_critic.build(config, env.observation_size, env.action_size, total_iterations=4)
     trainer = make_trainer(config, env, agent, config.num_envs, use_demos=True)
     state = jax.jit(trainer.init)(jax.random.PRNGKey(0))
@@ -220,7 +229,7 @@ def test_actor_learning_rate_sets_the_actors_step_only():
     env, demos = toy_setup()
     with pytest.raises(configs.ConfigError, match="actor_learning_rate"):
         configs.validate(small_config("skill1", actor_learning_rate=0.0))
-    config = small_config("skill1", hidden=(8,), actor_learning_rate=1e-9, bc_strength=0.0)
+    config = small_config("skill1_mlp", hidden=(8,), actor_learning_rate=1e-9, bc_strength=0.0)
     agent = actor_critic.build(config, env.observation_size, env.action_size, total_iterations=4)
     trainer = make_trainer(config, env, agent, config.num_envs, use_demos=True)
     state = jax.jit(trainer.init)(jax.random.PRNGKey(0))

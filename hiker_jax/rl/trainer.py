@@ -28,6 +28,7 @@ import optax
 from brax.envs.base import Env, State
 from flax import struct
 
+from hiker_jax import configs
 from hiker_jax.rl import bc, gae, gail, normalize, ppo, rollout
 from hiker_jax.rl.actor_critic import ActorCritic
 
@@ -347,12 +348,14 @@ class Trainer:
 
 
 def make_trainer(config, base_env: Env, agent: ActorCritic, num_envs: int, use_demos: bool) -> Trainer:
-    """Bind the config, an unbatched Brax env (run as `num_envs` vmapped worlds) and the agent."""
+    """Bind the config, an unbatched Brax env (run as `num_envs` vmapped worlds) and the agent.
+    The trainer keeps the config's program part (configs.program_part): configs that differ
+    only in when the host logs, checkpoints or stops give equal trainers, one compile."""
     obs_size = base_env.observation_size
     if not isinstance(obs_size, int):
         raise TypeError(f"observation_size must be an int, got {obs_size!r}")
     return Trainer(
-        config=config,
+        config=configs.program_part(config),
         env=base_env,
         agent=agent,
         num_envs=num_envs,
