@@ -2,7 +2,8 @@
 
     python experiments/fig4_table.py results/cpu-2026-12-18/fig4_skill2.runs.json.gz
 
-One table per setting (skill model, backend, worlds, normaliser: analysis.setting_label):
+One table per setting (skill model, backend, worlds, env-step budget, normaliser:
+analysis.setting_label):
 per method the seeds, the windowed success at the end (each seed's mean over its last 5
 logged points, then mean [min, max] over seeds), over the whole run (the curve's mean), per
 manipulation at the end, the windowed return at the end, and the wall seconds per run (from
@@ -34,8 +35,10 @@ def table(runs: Sequence[analysis.RunLog], walls: dict[str, float]) -> str:
         subtasks = sorted(k.split("/", 1)[1] for k in first.columns
                           if k.startswith("success_window/") and k != "success_window/mean")
         steps = min(r["env_steps"] for (m, _), r in summary.items() if m == model)
+        budget = first.config.get("total_env_steps") or steps
+        short = f" (the shortest run stopped at {steps / 1e6:.2f} M)" if steps < 0.99 * budget else ""
         names = " / ".join(s.split("_", 1)[1].replace("_", " ") for s in subtasks)
-        lines += [f"**{model}**, {steps / 1e6:.2f} M env steps", "",
+        lines += [f"**{model}**{short}", "",
                   f"| method | seeds | success at the end, % | over the run, % | {names} at the end, % "
                   "| return at the end | wall s per run |",
                   "|---|---|---:|---:|---:|---:|---:|"]

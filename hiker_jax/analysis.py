@@ -215,9 +215,13 @@ def split_finetunes(runs: Sequence[RunLog]) -> tuple[list[RunLog], list[RunLog]]
 
 def setting_label(config: Mapping) -> str:
     """What must agree for runs to be seeds of one curve besides their method: the backend,
-    the number of worlds and whether the recipe holds the normaliser (the shipped recipe)
-    or not (the default one). "mjx, 2048 worlds", "mujoco, 128 worlds, held normaliser"."""
+    the number of worlds, the env-step budget (a schedule such as BC's decay or the
+    learning rate's is laid over it) and whether the recipe holds the normaliser (the
+    shipped recipe) or not (the default one). "mjx, 2048 worlds, 3.2 M env steps",
+    "mujoco, 128 worlds, 0.6 M env steps, held normaliser"."""
     label = f"{config.get('backend', '?')}, {config.get('num_envs', '?')} worlds"
+    if config.get("total_env_steps"):
+        label += f", {config['total_env_steps'] / 1e6:.3g} M env steps"
     return label + (", held normaliser" if config.get("freeze_obs_stats") else "")
 
 
@@ -230,7 +234,8 @@ def group_runs(runs: Sequence[RunLog]) -> dict[str, dict[str, list[RunLog]]]:
     """{model: {method (method_label): [runs, by seed]}}, models in order of first
     appearance, methods in the paper's Fig. 4 order (FIG4_METHODS; others after, in order of
     first appearance); a model is chain_label and setting_label ("skill model 2 · mujoco,
-    128 worlds, held normaliser"), so that runs of other worlds or recipes are not taken for
+    128 worlds, 0.6 M env steps, held normaliser"), so that runs of other worlds, budgets or
+    recipes are not taken for
     seeds of one curve. Two runs of one method with the same seed are both kept."""
     groups: dict[str, dict[str, list[RunLog]]] = {}
     for run in runs:

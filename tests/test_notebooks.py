@@ -147,7 +147,7 @@ def test_runs_group_by_method_and_seed_with_a_band(tmp_path):
     runs, finetunes = analysis.split_finetunes(runs)
     assert [r.path for r in finetunes] == [str(finetune)]
     groups = analysis.group_runs(runs)
-    model = f"skill model 1 · {config['backend']}, {config['num_envs']} worlds"
+    model = f"skill model 1 · {config['backend']}, {config['num_envs']} worlds, {config['total_env_steps'] / 1e6:.3g} M env steps"
     assert list(groups) == [model]
     (method, seeds), = groups[model].items()
     assert method == "DyKAN λ=0.1" and [r.seed for r in seeds] == [0, 1]
@@ -198,8 +198,13 @@ def test_run_bundle_round_trips_and_keeps_settings_apart(tmp_path):
         np.testing.assert_allclose(b[~np.isnan(b)], a[~np.isnan(a)], rtol=5e-3)
     assert "reward_window/mean" in first.columns and "bc_loss" not in first.columns
     groups = analysis.group_runs(loaded)
-    assert sorted(groups) == [f"skill model 1 · {config['backend']}, 128 worlds",
-                              f"skill model 1 · {config['backend']}, 512 worlds"]
+    budget = f"{config['total_env_steps'] / 1e6:.3g} M env steps"
+    assert sorted(groups) == [f"skill model 1 · {config['backend']}, 128 worlds, {budget}",
+                              f"skill model 1 · {config['backend']}, 512 worlds, {budget}"]
+    # a longer budget is another setting too (its schedules, e.g. BC's decay, are laid over it)
+    assert analysis.setting_label({**config, "total_env_steps": 3_200_000}).endswith(", 3.2 M env steps")
+    assert analysis.setting_label({**config, "total_env_steps": 600_000, "freeze_obs_stats": True}).endswith(
+        "128 worlds, 0.6 M env steps, held normaliser".replace("128", str(config["num_envs"])))
     row, = [r for r in analysis.curve_summary(groups) if "128" in r["model"]]
     assert row["method"] == "MLP" and row["seeds"] == [0, 1]
     ends = [np.mean(plots.series(r.columns, "success_window/mean")[1][-5:]) for r in loaded
