@@ -235,8 +235,8 @@ def group_runs(runs: Sequence[RunLog]) -> dict[str, dict[str, list[RunLog]]]:
     appearance, methods in the paper's Fig. 4 order (FIG4_METHODS; others after, in order of
     first appearance); a model is chain_label and setting_label ("skill model 2 · mujoco,
     128 worlds, 0.6 M env steps, held normaliser"), so that runs of other worlds, budgets or
-    recipes are not taken for
-    seeds of one curve. Two runs of one method with the same seed are both kept."""
+    recipes are not taken for seeds of one curve. Two runs of one method with the same seed
+    are both kept."""
     groups: dict[str, dict[str, list[RunLog]]] = {}
     for run in runs:
         model = f"{chain_label(run.config)} · {setting_label(run.config)}"
