@@ -1,8 +1,20 @@
 """Tests that share a module- or session-scoped fixture of this project run on the same
 pytest-xdist worker (pyproject's addopts: --dist loadgroup), so an expensive fixture (a
 trained planner, a compiled lab rollout) is built once per test run, not once on each
-worker that draws one of its tests. Without xdist the marks are inert."""
+worker that draws one of its tests. Without xdist the marks are inert.
+
+The test programs are small and run for moments, so on a CPU their time goes to XLA's
+compiler, not to running them: tests compile with XLA's backend optimisations off (about
+30 % less wall time on 2 cores; subprocesses the tests start inherit it). Set
+HIKER_TEST_XLA_OPT=1 to test with the default optimisation instead."""
+import os
+
 import pytest
+
+# before any test module imports jax (XLA reads its flags once, at backend start)
+if os.environ.get("HIKER_TEST_XLA_OPT") != "1":
+  _FAST_COMPILE = "--xla_backend_optimization_level=0 --xla_llvm_disable_expensive_passes=true"
+  os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {_FAST_COMPILE}".strip()
 
 
 def _shared_fixtures(item) -> list[str]:
