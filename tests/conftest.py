@@ -4,8 +4,8 @@ trained planner, a compiled lab rollout) is built once per test run, not once on
 worker that draws one of its tests. Without xdist the marks are inert.
 
 The test programs are small and run for moments, so on a CPU their time goes to XLA's
-compiler, not to running them: tests compile with XLA's backend optimisations off (about
-30 % less wall time on 2 cores; subprocesses the tests start inherit it). Set
+compiler, not to running them: tests compile with XLA's backend optimisations off (884 ->
+528 s for the suite on 2 cores, measured once; subprocesses the tests start inherit it). Set
 HIKER_TEST_XLA_OPT=1 to test with the default optimisation instead."""
 import os
 
