@@ -50,7 +50,7 @@ basis = np.asarray(bspline_basis(x, grid0["grid_start"], grid0["grid_step"], par
 active = basis[:, int(grid0["lo"]):int(grid0["hi"])]
 fig = plots.plot_basis(x, active, f"{name}: its {active.shape[1]} active B-splines of order {order}, "
                                   f"grid step {step:g}, window [{lo:.2f}, {hi:.2f}]")
-plots.show(fig, f"{FIGURES}/dykan_basis.png")
+plots.show(fig, f"{FIGURES}/dykan_basis.png", colors=64)  # line plots: 64 colours keep them sharp, smaller
 
 # %% [markdown]
 # ## DyT bounds and the grids of the trained actor
@@ -92,7 +92,7 @@ edges = [(int(k) // p, int(k) % p) for k in top]
 fig = plots.plot_edge_functions(y, np.stack([spline[i, j] for i, j in edges]), np.stack([base[i, j] for i, j in edges]),
                                 [f"S[{names[i]}] -> h{j}" for i, j in edges],
                                 reach=np.stack([(lower[i], upper[i]) for i, _ in edges]))
-plots.show(fig, f"{FIGURES}/dykan_edges.png")
+plots.show(fig, f"{FIGURES}/dykan_edges.png", colors=64)
 
 # %% [markdown]
 # ## The low-rank factors
@@ -106,7 +106,7 @@ r, j = components.shape[0], params0["B"].shape[-1]
 print(f"{name}: q = {q}, p = {p}, r = {r}, J = {j}: {q * p * r + r * j} numbers instead of {q * p * j}")
 print("singular values of C:", np.array2string(singular[: r + 2], precision=4))
 fig = plots.plot_low_rank(y, components, a_tensor, singular[: min(len(singular), 3 * r)])
-plots.show(fig, f"{FIGURES}/dykan_low_rank.png")
+plots.show(fig, f"{FIGURES}/dykan_low_rank.png", colors=64)
 
 # %% [markdown]
 # ## Growth leaves the learned function where it was
