@@ -12,9 +12,17 @@ import os
 import pytest
 
 # before any test module imports jax (XLA reads its flags once, at backend start)
-if os.environ.get("HIKER_TEST_XLA_OPT") != "1":
-  _FAST_COMPILE = "--xla_backend_optimization_level=0 --xla_llvm_disable_expensive_passes=true"
-  os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {_FAST_COMPILE}".strip()
+FAST_COMPILE = os.environ.get("HIKER_TEST_XLA_OPT") != "1"
+if FAST_COMPILE:
+  _FLAGS = "--xla_backend_optimization_level=0 --xla_llvm_disable_expensive_passes=true"
+  os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {_FLAGS}".strip()
+
+
+@pytest.fixture
+def xla_fast_compile() -> bool:
+  """Whether this run compiles with the fast-compile flags above (float32 results may then
+  round differently from a reference recorded under XLA's default optimisation)."""
+  return FAST_COMPILE
 
 
 def _shared_fixtures(item) -> list[str]:

@@ -48,7 +48,7 @@ def hand_reference():
   return np.stack(qpos), np.stack(obs)
 
 
-def test_hand_path_unchanged_bit_for_bit():
+def test_hand_path_unchanged_bit_for_bit(xla_fast_compile):
   """The physics (C MuJoCo, float64) bit for bit; S (float32, computed by XLA) bit for bit
   under XLA's default optimisation, the reference's, and within a float32 rounding
   (~1 ulp) under the suite's fast-compile flags (tests/conftest.py), which round a few
@@ -56,7 +56,7 @@ def test_hand_path_unchanged_bit_for_bit():
   ref = np.load(REFERENCE)
   qpos, obs = hand_reference()
   np.testing.assert_array_equal(qpos, ref["qpos"])
-  if "--xla_backend_optimization_level=0" in os.environ.get("XLA_FLAGS", ""):
+  if xla_fast_compile:
     np.testing.assert_allclose(obs, ref["obs"], rtol=5e-7, atol=1e-8)
   else:
     np.testing.assert_array_equal(obs, ref["obs"])
