@@ -268,10 +268,13 @@ def curve_groups(groups: Mapping[str, Mapping[str, Sequence[RunLog]]]) -> dict:
 
 # ------------------------------------------------------------------------------ evaluations
 def load_evaluation(path: str):
-    """evaluate.py's --json: (meta without the cells, [evaluation.CellResult])."""
+    """evaluate.py's --json (or that file gzipped, PATH ending .gz: results/ keeps some so):
+    (meta without the cells, [evaluation.CellResult])."""
+    import gzip
+
     from hiker_jax.evaluation import CellResult
 
-    with open(path) as f:
+    with (gzip.open(path, "rt") if path.endswith(".gz") else open(path)) as f:
         data = json.load(f)
     fields = {f.name for f in dataclasses.fields(CellResult)}
     cells = [CellResult(**{k: v for k, v in c.items() if k in fields}) for c in data["cells"]]

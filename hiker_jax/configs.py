@@ -61,7 +61,7 @@ class TrainConfig:
     learning_rate: float = 3e-4
     # The actor's (and log std's) Adam rate; None: learning_rate (the critics keep that).
     # For a narrow policy (std e^-2) after a BC start; 3e-5 against 3e-4 changed little
-    # over 0.1 M CPU env steps (results/cpu-2026-12-12/bc_start_study.json).
+    # over 0.1 M CPU env steps (results/cpu-2026-12-12/bc_start_study.json.gz).
     actor_learning_rate: Optional[float] = None
     max_grad_norm: float = 0.5
     gamma: float = 0.99
@@ -94,7 +94,7 @@ class TrainConfig:
     # Keep the observation normaliser as the BC start set it (the demonstration states'
     # statistics) instead of updating it with every rollout: a BC-started DyKAN actor
     # loses most of its success when the rollouts shift its input statistics under it
-    # (results/cpu-2026-12-12/bc_start_study.json). Needs bc_pretrain_steps > 0.
+    # (results/cpu-2026-12-12/bc_start_study.json.gz). Needs bc_pretrain_steps > 0.
     freeze_obs_stats: bool = False
     # --- run ---------------------------------------------------------------------------
     seed: int = 0

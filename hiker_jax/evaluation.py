@@ -258,34 +258,37 @@ class PoolRun:
     success: np.ndarray  # (E,) bool
     length: np.ndarray  # (E,) int32 decisions until the episode ended
     pointer: np.ndarray  # (E,) int32 state.info["subtask"] at the end
-    compile_s: float  # compiling the pool's programs (the tail pool's compiles beside the run)
+    compile_s: float  # compiling the pool's programs (the tail pool's beside the wide one's)
     wall_s: float  # playing, after compile_s
     tail_from: Optional[int]  # episodes ended when the last ones moved to the tail pool (None: never)
 
 
 def play_pool(runner: PoolRunner, rng: jax.Array, num_episodes: int, chunk: int = DEFAULT_CHUNK,
               on_progress: Optional[Callable[[int], None]] = None,
-              tail_worlds: Optional[int] = None, wait_for_tail: bool = False) -> PoolRun:
+              tail_worlds: Optional[int] = None) -> PoolRun:
     """Play every episode of runner = make_pool_runner(...), `chunk` decisions per call;
     on_progress(episodes ended) after every call. tail_worlds: once every episode has
     started and at most this many are still playing, they move to a pool of tail_worlds
-    worlds (runner.shrink), whose program compiles in a thread while the big pool plays
-    (the move waits until it has; wait_for_tail: block for it instead, so the move happens at
-    the first chance, as tests need). The results are the same (each episode depends only
-    on its key), the tail faster."""
+    worlds (runner.shrink). The results are the same (each episode depends only on its
+    key), the tail faster. The narrow program compiles in a thread beside the wide one,
+    before any episode plays: compiled while the wide pool played (as until 2026-12-19), it
+    had not finished 250 s into an H200 run (probably as XLA's GPU compiler autotunes on the
+    device, which the playing pool keeps busy), so the tail never moved."""
     n = jnp.int32(chunk)
     t0 = time.perf_counter()
+    tail = None
+    if tail_worlds is not None:
+        shape = jax.eval_shape(runner.start, rng)
+        if 0 < tail_worlds < int(shape.episode.shape[0]):
+            narrow = jax.eval_shape(lambda p: runner.shrink(p, int(tail_worlds)), shape)
+            executor = ThreadPoolExecutor(max_workers=1)
+            tail = executor.submit(lambda: runner.advance.lower(narrow, n).compile())
+            executor.shutdown(wait=False)
     start = runner.start.lower(rng).compile()
     pool = start(rng)
     advance = runner.advance.lower(pool, n).compile()
+    tail_advance = tail.result() if tail is not None else None
     compile_s = time.perf_counter() - t0
-    worlds = int(pool.episode.shape[0])
-    tail = None
-    if tail_worlds is not None and 0 < tail_worlds < worlds:
-        narrow = jax.eval_shape(lambda p: runner.shrink(p, int(tail_worlds)), pool)
-        executor = ThreadPoolExecutor(max_workers=1)
-        tail = executor.submit(lambda: runner.advance.lower(narrow, n).compile())
-        executor.shutdown(wait=False)
     tail_from = None
     t0 = time.perf_counter()
     while True:
@@ -295,11 +298,10 @@ def play_pool(runner: PoolRunner, rng: jax.Array, num_episodes: int, chunk: int 
             on_progress(finished)
         if finished >= num_episodes:
             break
-        # move once the narrow program is ready (never wait for it: the wide pool plays on)
         all_started = int(pool.next_episode) >= num_episodes
-        if (tail is not None and tail_from is None and all_started
-                and num_episodes - finished <= tail_worlds and (wait_for_tail or tail.done())):
-            pool, advance, tail_from = runner.shrink(pool, int(tail_worlds)), tail.result(), finished
+        if (tail_advance is not None and tail_from is None and all_started
+                and num_episodes - finished <= tail_worlds):
+            pool, advance, tail_from = runner.shrink(pool, int(tail_worlds)), tail_advance, finished
     return PoolRun(np.asarray(pool.success), np.asarray(pool.length), np.asarray(pool.pointer),
                    compile_s, time.perf_counter() - t0, tail_from)
 

@@ -2,6 +2,7 @@
 skills), its checkpoint round-trips, and evaluate.py turns it (and the scripted expert)
 into the table, the JSON and the heat map; bad arguments and missing checkpoints error."""
 import dataclasses
+import gzip
 import importlib.util
 import json
 import os
@@ -150,7 +151,7 @@ def test_pool_results_do_not_depend_on_the_pool_size():
                                                            order=np.array([2, 1, 0])), jax.random.PRNGKey(0), 3)]
     # 3 worlds (the same compiled programs), the last 2 playing episodes moved to a 2-world
     # tail pool (chunks of 10 decisions, so the move happens while episodes still play)
-    tail = evaluation.play_pool(wide, jax.random.PRNGKey(0), 3, chunk=10, tail_worlds=2, wait_for_tail=True)
+    tail = evaluation.play_pool(wide, jax.random.PRNGKey(0), 3, chunk=10, tail_worlds=2)
     assert tail.tail_from is not None and tail.tail_from >= 1
     out.append((tail.success, tail.length, tail.pointer))
     for other in out[1:]:
@@ -266,6 +267,10 @@ def test_merge_joins_parts_of_one_table_and_refuses_clashes(tmp_path, capsys):
     again = str(tmp_path / "again.json")  # a merged file merges on, keeping its parts
     assert _evaluate_module().main(["--merge", out, part("c.json", [(2.0, 7, 1)]), "--json", again]) == 0
     assert len(analysis.load_evaluation(again)[0]["parts"]) == 3
+    packed = str(tmp_path / "again.json.gz")  # results/ keeps some tables gzipped
+    with open(again, "rb") as f, gzip.open(packed, "wb") as g:
+        g.write(f.read())
+    assert analysis.load_evaluation(packed) == analysis.load_evaluation(again)
     for argv, message in [
         (["--merge", a, a, "--json", out], "is also in"),
         (["--merge", a, part("d.json", [(2.0, 1, 1)]), "--noise", "0.5", "--json", out], "no --noise"),
