@@ -276,15 +276,15 @@ def play_pool(runner: PoolRunner, rng: jax.Array, num_episodes: int, chunk: int 
     device, which the playing pool keeps busy), so the tail never moved."""
     n = jnp.int32(chunk)
     t0 = time.perf_counter()
+    start = runner.start.lower(rng)
+    shape = start.out_info  # the pool's shapes, from the one trace of start
     tail = None
-    if tail_worlds is not None:
-        shape = jax.eval_shape(runner.start, rng)
-        if 0 < tail_worlds < int(shape.episode.shape[0]):
-            narrow = jax.eval_shape(lambda p: runner.shrink(p, int(tail_worlds)), shape)
-            executor = ThreadPoolExecutor(max_workers=1)
-            tail = executor.submit(lambda: runner.advance.lower(narrow, n).compile())
-            executor.shutdown(wait=False)
-    start = runner.start.lower(rng).compile()
+    if tail_worlds is not None and 0 < tail_worlds < int(shape.episode.shape[0]):
+        narrow = jax.eval_shape(lambda p: runner.shrink(p, int(tail_worlds)), shape)
+        executor = ThreadPoolExecutor(max_workers=1)
+        tail = executor.submit(lambda: runner.advance.lower(narrow, n).compile())
+        executor.shutdown(wait=False)
+    start = start.compile()
     pool = start(rng)
     advance = runner.advance.lower(pool, n).compile()
     tail_advance = tail.result() if tail is not None else None
