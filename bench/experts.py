@@ -18,6 +18,7 @@ successful episodes), wall times (compile and run), writes JSON.
 from __future__ import annotations
 
 import argparse
+import collections
 import json
 import os
 import platform
@@ -63,15 +64,19 @@ def pooled_cells(envs, policy, episodes: int, key: jax.Array, worlds: int, chunk
   compile_s, wall = run.compile_s, run.wall_s
   print(f"[{label}] compiled in {compile_s:.1f} s, played in {wall:.1f} s"
         + (f" (the last {n - run.tail_from} in the tail pool)" if run.tail_from is not None else ""), flush=True)
-  success, length = run.success, run.length
+  success, length, pointer = run.success, run.length, run.pointer
   which = np.asarray(which)
   cells = []
   for i in range(len(envs)):
     mine = which == i
     ok = success[mine]
+    # where each failed episode stopped: its index in the cell (keys[i + k * len(envs)] is
+    # episode k of cell i), decisions played (the cap: timed out) and the manipulation it was on
+    failed = [dict(episode=int(k), decisions=int(d), subtask=int(s))
+              for k, (o, d, s) in enumerate(zip(ok, length[mine], pointer[mine])) if not o]
     cells.append(dict(episodes=int(mine.sum()), success=float(ok.mean()),
                       mean_decisions=float(length[mine][ok].mean()) if ok.any() else None,
-                      max_decisions=int(length[mine].max())))
+                      max_decisions=int(length[mine].max()), failed=failed))
   return dict(cells=cells, compile_s=compile_s, wall_s=wall, worlds=min(worlds, n),
               tail_worlds=DEFAULT_TAIL_WORLDS.get(envs[0].backend), tail_from=run.tail_from,
               env_steps=int(length.sum()), decision_cap=envs[0].max_steps)
@@ -94,6 +99,10 @@ def run_cells(kind: str, noise: float, episodes: int, backend: str, seed: int,
     r = rollout_cells(envs, scripted_policy(envs[0]), episodes, key, steps=max_decisions)
   cells = {str(g): c for g, c in zip(GROUPS, r.pop("cells"))}
   return dict(kind=kind, noise_cm=noise, cells=cells, **r)
+
+
+def label_of(kind):
+  return "manipulation" if kind == "subtask" else "case"
 
 
 def table(results, kind, noises):
@@ -158,6 +167,13 @@ def main():
     title = ("skill episodes: success of each manipulation's expert" if kind == "subtask"
              else "long horizon: success of the chaining expert per evaluation case")
     print(f"\n{title}\n{table(results, kind, args.noise)}")
+    for n in args.noise:  # where the failures stopped (pooled runs record them)
+      for g, c in results[(kind, n)]["cells"].items():
+        if c.get("failed"):
+          at = collections.Counter((f["subtask"], f["decisions"] >= results[(kind, n)]["decision_cap"])
+                                   for f in c["failed"])
+          print(f"  {n} cm, {label_of(kind)} {g}: {len(c['failed'])} failed; " + ", ".join(
+              f"{m} on manipulation {s}{' (timed out)' if t else ''}" for (s, t), m in sorted(at.items())))
   if args.json:
     print(f"\nwrote {args.json}")
 

@@ -15,5 +15,5 @@ for noise in $levels; do
       | grep -v -i warp > "$out/experts_case_$noise.log" ) &
 done
 wait
-for noise in $levels; do echo "== $noise cm"; tail -14 "$out/experts_case_$noise.log"; done
+for noise in $levels; do echo "== $noise cm"; tail -24 "$out/experts_case_$noise.log"; done
 ls -la "$out"
