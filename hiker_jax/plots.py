@@ -230,8 +230,9 @@ def plot_training_curves(groups: Mapping[str, Mapping[str, Sequence[Mapping[str,
             ax.set_title(f"{r}: {manipulation_label(key)}" if j == 0 else manipulation_label(key), fontsize=9)
             ax.grid(alpha=0.3)
             ax.tick_params(labelsize=7)
-            ax.xaxis.get_offset_text().set_fontsize(7)
-            ax.set_xlabel("environment steps", fontsize=8)
+            # millions on every row alike (matplotlib writes 0.6 M as 100000 ... 600000, which crowd)
+            ax.xaxis.set_major_formatter(_millions)
+            ax.set_xlabel("environment steps (M)", fontsize=8)
             if j == 0:
                 ax.set_ylabel(ylabel or metric, fontsize=8)
     handles = {}
@@ -244,6 +245,11 @@ def plot_training_curves(groups: Mapping[str, Mapping[str, Sequence[Mapping[str,
     legend_rows = -(-len(handles) // 4)
     fig.tight_layout(rect=(0, min(0.5, (0.2 + 0.2 * legend_rows) / fig.get_figheight()), 1, 1))
     return fig
+
+
+def _millions(value, _position) -> str:
+    """Tick label of an env-step axis in millions: 600000 -> "0.6"."""
+    return f"{value / 1e6:g}"
 
 
 def plot_skill_success(results: Mapping[str, Mapping[str, Mapping[int, float]]]):
