@@ -106,7 +106,7 @@ def label_of(kind):
 
 
 def table(results, kind, noises):
-  label = "manipulation" if kind == "subtask" else "case"
+  label = label_of(kind)
   head = f"{label:>12} | " + " | ".join(f"{n:>4.1f} cm" for n in noises)
   lines = [head, "-" * len(head)]
   for g in GROUPS:
