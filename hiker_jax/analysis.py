@@ -177,7 +177,22 @@ def curve_summary(groups: Mapping[str, Mapping[str, Sequence[RunLog]]], metric: 
 
 def method_label(config: Mapping) -> str:
     """The method of Fig. 4's legend, from a run's networks (not its name, so that
-    "skill1" and "skill1_dykan_0.1" are the same method)."""
+    "skill1" and "skill1_dykan_0.1" are the same method). Hidden widths other than the
+    paper's for that network (16 for DyKAN and the KANs, 256 for the MLPs) are named:
+    "DyKAN λ=0.1, hidden 64x3"."""
+    label = _network_label(config)
+    hidden = tuple(config.get("hidden") or ())
+    if hidden and not config.get("mixing"):
+        from hiker_jax import configs
+
+        mlp_actor = config.get("actor_network", "") in ("mlp", "mlp_dyt")
+        if hidden != (configs.ROMAN_HIDDEN if mlp_actor else configs.HIKER_HIDDEN):
+            same = len(set(hidden)) == 1
+            label += f", hidden {hidden[0]}x{len(hidden)}" if same else f", hidden {'-'.join(map(str, hidden))}"
+    return label
+
+
+def _network_label(config: Mapping) -> str:
     if config.get("mixing"):
         return f"planner ({config['mixing']})"
     actor, critic = config.get("actor_network", ""), config.get("critic_network", "")

@@ -227,6 +227,21 @@ def test_run_bundle_round_trips_and_keeps_settings_apart(tmp_path):
         analysis.pack_runs(paths, str(merged), merge=[str(tmp_path / "missing.runs.json.gz")])
 
 
+def test_method_label_names_widths_other_than_the_papers():
+    """Fig. 4's legend: a run at the paper's width for its network is the plain method; a
+    width diagnostic (DyKAN at 64, an MLP at 16) is a method of its own, not a seed of it."""
+    from hiker_jax import analysis
+
+    dykan = dict(actor_network="dykan", critic_network="dykan", grid_step=0.1)
+    assert analysis.method_label({**dykan, "hidden": [16, 16, 16]}) == "DyKAN λ=0.1"
+    assert analysis.method_label({**dykan, "hidden": [64, 64, 64]}) == "DyKAN λ=0.1, hidden 64x3"
+    assert analysis.method_label({**dykan, "hidden": [32, 16]}) == "DyKAN λ=0.1, hidden 32-16"
+    mlp = dict(actor_network="mlp", critic_network="mlp", grid_step=None)
+    assert analysis.method_label({**mlp, "hidden": [256, 256, 256]}) == "MLP"
+    assert analysis.method_label({**mlp, "hidden": [16, 16, 16]}) == "MLP, hidden 16x3"
+    assert analysis.method_label({"mixing": "hiker", "hidden": [256] * 3}) == "planner (hiker)"
+
+
 def test_fig4_table_lists_every_method_of_a_bundle_in_the_papers_order():
     """experiments/fig4_table.py (RESULTS.md's Fig. 4 table) over the shipped chain-2 sweep:
     one row per method, the paper's order, success inside its seeds' range."""
