@@ -34,11 +34,15 @@ GROUPS = (1, 2, 3, 4, 5, 6, 7)
 
 
 def pooled_cells(envs, policy, episodes: int, key: jax.Array, worlds: int, chunk: int = 200,
-                 expected_length=None, label: str = "") -> dict:
+                 expected_length=None, label: str = "", deadline: float | None = None) -> dict:
   """rollout_cells' results (same episodes: episode i plays envs[i % K] from
   split(key, K * episodes)[i]) from a pool of `worlds` worlds. expected_length: cell
   index -> a number; the pool starts the cells expected to run longest first. Prints the
-  compile time and, every 30 s, the episodes ended (a run cut short still says where it was)."""
+  compile time and, every 30 s, the episodes ended (a run cut short still says where it was).
+  deadline (time.perf_counter()): play stops there (evaluation.play_pool); the cells then
+  count the episodes not ended as failures (`success`, a lower bound), give the bound with
+  them as successes (`success_at_most`) and list them (`unfinished`: index in the cell,
+  decisions played so far); `complete` says whether every episode ended."""
   import jax.numpy as jnp
   import numpy as np
 
@@ -60,30 +64,40 @@ def pooled_cells(envs, policy, episodes: int, key: jax.Array, worlds: int, chunk
       print(f"[{label}] {finished}/{n} episodes ended {last[0] - t0:.0f} s after the start (compile included)", flush=True)
 
   print(f"[{label}] compiling; {n} episodes on {min(worlds, n)} worlds", flush=True)
-  run = play_pool(runner, key, n, chunk, report, tail_worlds=DEFAULT_TAIL_WORLDS.get(envs[0].backend))
+  run = play_pool(runner, key, n, chunk, report, tail_worlds=DEFAULT_TAIL_WORLDS.get(envs[0].backend),
+                  deadline=deadline)
   compile_s, wall = run.compile_s, run.wall_s
   print(f"[{label}] compiled in {compile_s:.1f} s, played in {wall:.1f} s"
         + (f" (the last {n - run.tail_from} in the tail pool)" if run.tail_from is not None else ""), flush=True)
+  if not run.complete:
+    print(f"[{label}] stopped at the deadline with {int(run.ended.sum())}/{n} episodes ended", flush=True)
   success, length, pointer = run.success, run.length, run.pointer
   which = np.asarray(which)
   cells = []
   for i in range(len(envs)):
     mine = which == i
-    ok = success[mine]
+    ok, ended = success[mine], run.ended[mine]
     # where each failed episode stopped: its index in the cell (keys[i + k * len(envs)] is
     # episode k of cell i), decisions played (the cap: timed out) and the manipulation it was on
     failed = [dict(episode=int(k), decisions=int(d), subtask=int(s))
-              for k, (o, d, s) in enumerate(zip(ok, length[mine], pointer[mine])) if not o]
-    cells.append(dict(episodes=int(mine.sum()), success=float(ok.mean()),
-                      mean_decisions=float(length[mine][ok].mean()) if ok.any() else None,
-                      max_decisions=int(length[mine].max()), failed=failed))
+              for k, (o, e, d, s) in enumerate(zip(ok, ended, length[mine], pointer[mine])) if e and not o]
+    cell = dict(episodes=int(mine.sum()), success=float(ok.mean()),
+                mean_decisions=float(length[mine][ok].mean()) if ok.any() else None,
+                max_decisions=int(length[mine].max()),
+                max_success_decisions=int(length[mine][ok].max()) if ok.any() else None, failed=failed)
+    if not run.complete:
+      ages = run.playing_age[mine]
+      cell.update(ended=int(ended.sum()), success_at_most=float((ok | ~ended).mean()),
+                  unfinished=[dict(episode=int(k), decisions_so_far=int(a))
+                              for k, (e, a) in enumerate(zip(ended, ages)) if not e])
+    cells.append(cell)
   return dict(cells=cells, compile_s=compile_s, wall_s=wall, worlds=min(worlds, n),
               tail_worlds=DEFAULT_TAIL_WORLDS.get(envs[0].backend), tail_from=run.tail_from,
-              env_steps=int(length.sum()), decision_cap=envs[0].max_steps)
+              complete=run.complete, env_steps=int(length.sum()), decision_cap=envs[0].max_steps)
 
 
 def run_cells(kind: str, noise: float, episodes: int, backend: str, seed: int,
-              max_decisions: int | None = None, pool_worlds: int = 0) -> dict:
+              max_decisions: int | None = None, pool_worlds: int = 0, deadline: float | None = None) -> dict:
   """kind 'subtask' or 'case': success per group at one noise level, one compiled program."""
   if kind == "subtask":
     envs = [LabEnv(subtasks=(g,), noise_cm=noise, backend=backend) for g in GROUPS]
@@ -94,7 +108,7 @@ def run_cells(kind: str, noise: float, episodes: int, backend: str, seed: int,
     # case g chains g manipulations: its episodes start first
     longest = (lambda i: GROUPS[i]) if kind == "case" else None
     r = pooled_cells(envs, scripted_policy(envs[0]), episodes, key, pool_worlds,
-                     expected_length=longest, label=f"{kind} noise {noise} cm")
+                     expected_length=longest, label=f"{kind} noise {noise} cm", deadline=deadline)
   else:
     r = rollout_cells(envs, scripted_policy(envs[0]), episodes, key, steps=max_decisions)
   cells = {str(g): c for g, c in zip(GROUPS, r.pop("cells"))}
@@ -113,7 +127,8 @@ def table(results, kind, noises):
     row = []
     for n in noises:
       c = results[(kind, n)]["cells"][str(g)]
-      row.append(f"{100 * c['success']:6.1f}%")
+      # a cell cut at the deadline: at least its success (its unfinished episodes as failures)
+      row.append(f"{100 * c['success']:6.1f}%" if not c.get("unfinished") else f">={100 * c['success']:.1f}%".rjust(7))
     lines.append(f"{g:>12} | " + " | ".join(row))
   return "\n".join(lines)
 
@@ -134,6 +149,10 @@ def main():
                        "the pool keeps its width until its last episode ends; 0 on a CPU); "
                        "0: one world per episode, run to the slowest episode's end")
   ap.add_argument("--json", default=None, help="write results here")
+  ap.add_argument("--deadline-s", type=float, default=None,
+                  help="pooled runs: stop playing this many seconds after the start and write what "
+                       "ended (cells then give a lower and an upper bound); set it below an outer "
+                       "time limit so that a cut run keeps its episodes")
   args = ap.parse_args()
   on_cpu = jax.default_backend() == "cpu"
   pool_worlds = {k: args.pool_worlds if args.pool_worlds is not None else
@@ -153,9 +172,14 @@ def main():
     with open(args.json, "w") as f:
       json.dump(payload, f, indent=1)
 
+  deadline = None if args.deadline_s is None else t_all + args.deadline_s
   for kind in kinds:
     for n in args.noise:
-      r = run_cells(kind, n, args.episodes, args.backend, args.seed, args.max_decisions, pool_worlds[kind])
+      if deadline is not None and time.perf_counter() >= deadline:
+        print(f"[{kind} noise {n} cm] not run: the deadline has passed", flush=True)
+        continue
+      r = run_cells(kind, n, args.episodes, args.backend, args.seed, args.max_decisions, pool_worlds[kind],
+                    deadline)
       results[(kind, n)] = r
       print(f"[{kind} noise {n} cm] {r['worlds']} worlds, cap {r['decision_cap']}: compile {r['compile_s']:.1f} s, run {r['wall_s']:.1f} s, "
             f"{r['env_steps'] / r['wall_s']:.0f} env steps/s", flush=True)
@@ -166,14 +190,25 @@ def main():
   for kind in kinds:
     title = ("skill episodes: success of each manipulation's expert" if kind == "subtask"
              else "long horizon: success of the chaining expert per evaluation case")
-    print(f"\n{title}\n{table(results, kind, args.noise)}")
-    for n in args.noise:  # where the failures stopped (pooled runs record them)
+    noises = [n for n in args.noise if (kind, n) in results]
+    if not noises:
+      continue
+    print(f"\n{title}\n{table(results, kind, noises)}")
+    for n in noises:  # where the failures stopped (pooled runs record them)
       for g, c in results[(kind, n)]["cells"].items():
         if c.get("failed"):
           at = collections.Counter((f["subtask"], f["decisions"] >= results[(kind, n)]["decision_cap"])
                                    for f in c["failed"])
           print(f"  {n} cm, {label_of(kind)} {g}: {len(c['failed'])} failed; " + ", ".join(
               f"{m} on manipulation {s}{' (timed out)' if t else ''}" for (s, t), m in sorted(at.items())))
+        if c.get("unfinished"):
+          ages = sorted(u["decisions_so_far"] for u in c["unfinished"] if u["decisions_so_far"] > 0)
+          waiting = len(c["unfinished"]) - len(ages)
+          print(f"  {n} cm, {label_of(kind)} {g}: at the deadline "
+                + (f"{len(ages)} still playing, after {', '.join(map(str, ages))} decisions "
+                   f"(successes here took at most {c['max_success_decisions'] or '-'}); " if ages else "")
+                + (f"{waiting} not played; " if waiting else "")
+                + f"success {100 * c['success']:.1f}-{100 * c['success_at_most']:.1f}%")
   if args.json:
     print(f"\nwrote {args.json}")
 

@@ -261,11 +261,20 @@ class PoolRun:
     compile_s: float  # compiling the pool's programs (the tail pool's beside the wide one's)
     wall_s: float  # playing, after compile_s
     tail_from: Optional[int]  # episodes ended when the last ones moved to the tail pool (None: never)
+    # Stopped at play_pool's deadline before every episode ended: the episodes still playing
+    # then have length 0 (ended is False) and `playing_age` their decisions so far.
+    complete: bool = True
+    playing_age: Optional[np.ndarray] = None  # (E,) int32, 0 for episodes not playing at the stop
+
+    @property
+    def ended(self) -> np.ndarray:
+        """(E,) bool: the episode ended (every ended episode played at least one decision)."""
+        return self.length > 0
 
 
 def play_pool(runner: PoolRunner, rng: jax.Array, num_episodes: int, chunk: int = DEFAULT_CHUNK,
               on_progress: Optional[Callable[[int], None]] = None,
-              tail_worlds: Optional[int] = None) -> PoolRun:
+              tail_worlds: Optional[int] = None, deadline: Optional[float] = None) -> PoolRun:
     """Play every episode of runner = make_pool_runner(...), `chunk` decisions per call;
     on_progress(episodes ended) after every call. tail_worlds: once every episode has
     started and at most this many are still playing, they move to a pool of tail_worlds
@@ -273,7 +282,13 @@ def play_pool(runner: PoolRunner, rng: jax.Array, num_episodes: int, chunk: int 
     key), the tail faster. The narrow program compiles in a thread beside the wide one,
     before any episode plays: compiled while the wide pool played (as until 2026-12-19), it
     had not finished 250 s into an H200 run (probably as XLA's GPU compiler autotunes on the
-    device, which the playing pool keeps busy), so the tail never moved."""
+    device, which the playing pool keeps busy), so the tail never moved.
+
+    deadline: a time.perf_counter() value; past it, play stops after the current call and
+    the run comes back incomplete (PoolRun.complete False, the episodes not ended with
+    length 0 and their decisions so far in playing_age), so that a caller under a wall-clock
+    limit keeps what ended: an H200 run of 7,000 expert episodes was killed with 6,992 ended
+    and nothing written (2026-12-20), its last episodes failures running to the cap."""
     n = jnp.int32(chunk)
     t0 = time.perf_counter()
     start = runner.start.lower(rng)
@@ -298,6 +313,13 @@ def play_pool(runner: PoolRunner, rng: jax.Array, num_episodes: int, chunk: int 
             on_progress(finished)
         if finished >= num_episodes:
             break
+        if deadline is not None and time.perf_counter() >= deadline:
+            episode, age = np.asarray(pool.episode), np.asarray(pool.age)
+            playing_age = np.zeros(len(np.asarray(pool.length)), np.int32)
+            playing_age[episode[episode >= 0]] = age[episode >= 0]
+            return PoolRun(np.asarray(pool.success), np.asarray(pool.length), np.asarray(pool.pointer),
+                           compile_s, time.perf_counter() - t0, tail_from, complete=False,
+                           playing_age=playing_age)
         all_started = int(pool.next_episode) >= num_episodes
         if (tail_advance is not None and tail_from is None and all_started
                 and num_episodes - finished <= tail_worlds):

@@ -158,6 +158,16 @@ def test_pool_results_do_not_depend_on_the_pool_size():
         for a, b in zip(out[0], other):
             np.testing.assert_array_equal(a, b)
     assert out[0][0].all() and (out[0][1] > 1).all() and len(set(out[0][1].tolist())) > 1
+    # a deadline already past: play stops after the first call, when the shortest episode
+    # has just ended; it keeps its result, the others come back unended with their age
+    first = int(out[0][1].min())
+    cut = evaluation.play_pool(wide, jax.random.PRNGKey(0), 3, chunk=first, deadline=0.0)
+    done = out[0][1] == first
+    assert not cut.complete and cut.ended.tolist() == done.tolist()
+    for a, b in zip(out[0], (cut.success, cut.length, cut.pointer)):
+        np.testing.assert_array_equal(a[done], b[done])
+    assert (cut.length[~done] == 0).all() and cut.playing_age.tolist() == np.where(done, 0, first).tolist()
+    assert tail.complete and tail.playing_age is None
 
 
 def test_longest_first_plays_the_longest_labels_first():
