@@ -51,7 +51,7 @@ first = {l: int(np.flatnonzero(drawn == l)[0]) for l in SUBTASKS}  # every manip
 frames = render(env, np.asarray(pool.pipeline_state.physics.view.qpos)[[first[l] for l in SUBTASKS]],
                 width=FRAME[0], height=FRAME[1])
 fig = plots.plot_frames(frames, [f"skill episode {l}: {NAMES[l]}" for l in SUBTASKS], cols=4)
-plots.show(fig, f"{FIGURES}/lab_subtask_starts.png")
+plots.show(fig, f"{FIGURES}/lab_subtask_starts.png", colors=48)  # rendered frames: 48 colours look the same, a quarter smaller
 
 # %% [markdown]
 # ## Start scenes of the seven evaluation cases
@@ -65,7 +65,7 @@ case_starts = jax.jit(jax.vmap(lambda k, c: lh_env.reset_to(k, case=c)))(
 frames = render(lh_env, np.asarray(case_starts.pipeline_state.physics.view.qpos), width=FRAME[0], height=FRAME[1])
 fig = plots.plot_frames(frames, [f"case {c}: manipulations {case_needs(c)[0]}-{case_needs(c)[-1]}" for c in CASES],
                         cols=4)
-plots.show(fig, f"{FIGURES}/lab_case_starts.png")
+plots.show(fig, f"{FIGURES}/lab_case_starts.png", colors=48)
 
 # %% [markdown]
 # ## Stepping the lab
@@ -176,4 +176,4 @@ for i in moves:
         titles.append(f"decision {i}: {pointer[i - 1]} {NAMES.get(pointer[i - 1], '')} done")
 frames = render(lh_env, np.stack([qpos[i] for i in moves]), width=FRAME[0], height=FRAME[1])
 fig = plots.plot_frames(frames, titles, cols=5)
-plots.show(fig, f"{FIGURES}/lab_expert_episode.png")
+plots.show(fig, f"{FIGURES}/lab_expert_episode.png", colors=48)

@@ -206,7 +206,8 @@ def test_run_bundle_round_trips_and_keeps_settings_apart(tmp_path):
     assert analysis.setting_label({**config, "total_env_steps": 600_000, "freeze_obs_stats": True}).endswith(
         "128 worlds, 0.6 M env steps, held normaliser".replace("128", str(config["num_envs"])))
     row, = [r for r in analysis.curve_summary(groups) if "128" in r["model"]]
-    assert row["method"] == "MLP" and row["seeds"] == [0, 1]
+    # an MLP on the DyKAN skill's config keeps its 3 x 16 width, which method_label names
+    assert row["method"] == "MLP, hidden 16x3" and row["seeds"] == [0, 1]
     ends = [np.mean(plots.series(r.columns, "success_window/mean")[1][-5:]) for r in loaded
             if r.config["num_envs"] == 128]
     assert row["final"] == pytest.approx(float(np.mean(ends)))
