@@ -311,21 +311,20 @@ def play_pool(runner: PoolRunner, rng: jax.Array, num_episodes: int, chunk: int 
         finished = int(pool.finished)
         if on_progress is not None:
             on_progress(finished)
-        if finished >= num_episodes:
+        if finished >= num_episodes or (deadline is not None and time.perf_counter() >= deadline):
             break
-        if deadline is not None and time.perf_counter() >= deadline:
-            episode, age = np.asarray(pool.episode), np.asarray(pool.age)
-            playing_age = np.zeros(len(np.asarray(pool.length)), np.int32)
-            playing_age[episode[episode >= 0]] = age[episode >= 0]
-            return PoolRun(np.asarray(pool.success), np.asarray(pool.length), np.asarray(pool.pointer),
-                           compile_s, time.perf_counter() - t0, tail_from, complete=False,
-                           playing_age=playing_age)
         all_started = int(pool.next_episode) >= num_episodes
         if (tail_advance is not None and tail_from is None and all_started
                 and num_episodes - finished <= tail_worlds):
             pool, advance, tail_from = runner.shrink(pool, int(tail_worlds)), tail_advance, finished
+    wall_s = time.perf_counter() - t0
+    complete, playing_age = finished >= num_episodes, None
+    if not complete:  # stopped at the deadline: the decisions of the episodes still playing
+        episode, age = np.asarray(pool.episode), np.asarray(pool.age)
+        playing_age = np.zeros(pool.success.shape[0], np.int32)  # (E,) of the runner
+        playing_age[episode[episode >= 0]] = age[episode >= 0]
     return PoolRun(np.asarray(pool.success), np.asarray(pool.length), np.asarray(pool.pointer),
-                   compile_s, time.perf_counter() - t0, tail_from)
+                   compile_s, wall_s, tail_from, complete=complete, playing_age=playing_age)
 
 
 def run_pool(runner: PoolRunner, rng: jax.Array, num_episodes: int, chunk: int = DEFAULT_CHUNK,
