@@ -4,6 +4,7 @@
     python evaluate.py --noise 0.5 1.0 1.5 2.0 --method hiker roman expert --json table.json --png fig6.png
     python evaluate.py --noise 0.5 --cases 1 3 7 --episodes 100 --checkpoint runs/planner_seed0
     python evaluate.py --merge part1.json part2.json --json table.json   # one table from parts
+    python evaluate.py --noise 0.5 2.0 --deadline-s 500 --json t.json   # under a wall-clock limit
 
 Each (method, noise, case) cell is `--episodes` episodes (default 1,000, as the paper); the
 cells of one (method, noise) run as one jitted, vmapped program over a pool of --worlds
@@ -60,6 +61,16 @@ def _episodes(text: str) -> int:
     return value
 
 
+def _seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"deadline {text!r} is not a number of seconds")
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"deadline {text!r} must be a finite number of seconds > 0")
+    return value
+
+
 def _parser() -> argparse.ArgumentParser:
     from hiker_jax.configs import ROBOTS
     from hiker_jax.evaluation import DEFAULT_CHECKPOINTS, METHODS
@@ -85,6 +96,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--robot", choices=ROBOTS, default="hand",
                    help="hand: the floating hand (default); panda: the same hand on a Franka Panda arm")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--deadline-s", type=_seconds, default=None, metavar="S",
+                   help="stop playing S seconds after the start and write what ended: cells cut there "
+                        "count their unfinished episodes as failures (shown as >=); cells not started are left out")
     p.add_argument("--merge", nargs="+", metavar="FILE",
                    help="evaluate nothing: join these --json files (parts of one table) into --json / --png")
     return p
@@ -125,6 +139,7 @@ def write_outputs(args, cells, meta: dict) -> int:
 
 
 def main(argv=None) -> int:
+    t_start = time.perf_counter()
     parser = _parser()
     args = parser.parse_args(argv)
     if args.merge:
@@ -162,12 +177,20 @@ def main(argv=None) -> int:
         if not on_accel:
             print(f"{PROG}: no accelerator, using the C MuJoCo backend (slow; lower --episodes)", flush=True)
     t0 = time.perf_counter()
+    deadline = None if args.deadline_s is None else t_start + args.deadline_s
     cells = evaluation.evaluate(methods, noises, cases, args.episodes, backend, seed=args.seed,
                                 worlds=args.worlds, chunk=args.chunk, progress=not args.no_progress, hierarchies=hierarchies,
-                                robot=args.robot)
+                                robot=args.robot, deadline=deadline)
     wall = time.perf_counter() - t0
-    print(evaluation.format_table(cells))
-    print(evaluation.format_progress(cells))
+    played = {(c.method, c.noise_cm, c.case) for c in cells}
+    not_run = [(m, n, c) for m in methods for n in noises for c in cases if (m, n, c) not in played]
+    complete = not not_run and not any(c.unfinished for c in cells)
+    if cells:
+        print(evaluation.format_table(cells))
+        print(evaluation.format_progress(cells))
+    if not_run:
+        print(f"not run (the --deadline-s {args.deadline_s:g} had passed): "
+              + ", ".join(f"{evaluation.METHOD_LABELS[m]} {n} cm case {c}" for m, n, c in not_run))
     device = jax.devices()[0]
     print(f"wall time {wall:.1f} s on {device.device_kind} ({device.platform}), backend {backend}, robot {args.robot}")
     meta = dict(
@@ -177,7 +200,13 @@ def main(argv=None) -> int:
         checkpoints={m: os.path.abspath(h.source) for m, h in hierarchies.items()},
         seeds="episode i of cell (case, noise) resets from split(fold_in(fold_in(PRNGKey(seed), case), "
         "round(1000 * noise)), episodes)[i], shared by all methods",
+        complete=complete,
     )
+    if args.deadline_s is not None:
+        meta.update(deadline_s=args.deadline_s, not_run=[dict(method=m, noise_cm=n, case=c) for m, n, c in not_run])
+    if not cells:
+        print(f"{PROG}: the deadline passed before any cell was played; nothing to write", file=sys.stderr)
+        return 1
     return write_outputs(args, cells, meta)
 
 

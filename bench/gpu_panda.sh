@@ -8,7 +8,8 @@
 #     and the normaliser held, so the hand-trained behaviour survives the critics' start)
 #   bash bench/gpu_panda.sh after EPISODES
 #     the fine-tuned skills with the shipped planner (runs/export/hiker_panda), the same table
-# Results and the fine-tuned exports go to $OUT/panda_*.json and $OUT/panda.tar.gz.
+# Results and the fine-tuned exports go to $OUT/panda_*.json and $OUT/panda.tar.gz;
+# EVAL_DEADLINE=S gives each evaluation --deadline-s S (a cut one writes what ended).
 set -uo pipefail
 out="${OUT:-out}"; mkdir -p "$out"
 stage="${1:-before}"; shift || true
@@ -17,7 +18,7 @@ export XLA_PYTHON_CLIENT_MEM_FRACTION=0.3
 logs=/tmp/panda_logs; mkdir -p $logs runs/demos
 evaluate() {  # NAME EPISODES ROBOT [--checkpoint DIR]
   local name=$1 episodes=$2 robot=$3; shift 3
-  ( time python3 evaluate.py --method hiker --robot "$robot" --noise 0.5 2.0 --episodes "$episodes" --no-progress \
+  ( time python3 evaluate.py --method hiker --robot "$robot" --noise 0.5 2.0 --episodes "$episodes" --no-progress ${EVAL_DEADLINE:+--deadline-s $EVAL_DEADLINE} \
       --json "$out/panda_$name.json" "$@" ) 2>&1 | grep -v -i warp > "$logs/eval_$name.log"
 }
 if [ "$stage" = before ]; then

@@ -102,7 +102,11 @@ class CellResult:
     # Where the failed episodes stopped: manipulation (1..7, as str) -> failed episodes whose
     # scene's progress pointer was at it when they ended (None in JSON from before this field).
     stopped_at: Optional[dict] = None
-    manipulations_done: Optional[float] = None  # mean over all episodes, of the case's `case`
+    manipulations_done: Optional[float] = None  # mean over the ended episodes, of the case's `case`
+    # Episodes still playing when evaluate's deadline stopped the run: counted as failures in
+    # successes and success_rate (a lower bound; success_rate_at_most counts them as
+    # successes), left out of stopped_at and manipulations_done. 0 for a finished cell.
+    unfinished: int = 0
 
     @property
     def needs(self) -> tuple:
@@ -114,6 +118,10 @@ class CellResult:
     @property
     def success_rate(self) -> float:
         return 100.0 * self.successes / self.episodes
+
+    @property
+    def success_rate_at_most(self) -> float:
+        return 100.0 * (self.successes + self.unfinished) / self.episodes
 
     def to_dict(self) -> dict:
         return dict(dataclasses.asdict(self), success_rate=self.success_rate)
@@ -362,11 +370,15 @@ def method_actor(method: str, env, hierarchy=None) -> tuple[object, Actor]:
 def evaluate(methods: Sequence[str], noises: Sequence[float], cases: Sequence[int], episodes: int,
              backend: str, checkpoints: Optional[dict] = None, seed: int = 0, worlds: Optional[int] = None,
              chunk: int = DEFAULT_CHUNK, progress: bool = True, hierarchies: Optional[dict] = None,
-             robot: str = "hand"):
+             robot: str = "hand", deadline: Optional[float] = None):
     """Every (method, noise, case) cell; returns [CellResult]. checkpoints: method -> dir
     (default DEFAULT_CHECKPOINTS); hierarchies: method -> loaded policy_io.Hierarchy
     (skips loading). worlds: pool size (default DEFAULT_WORLDS of the device kind).
-    robot: LabEnv's robot, "hand" or "panda" (the same hand on a Franka arm)."""
+    robot: LabEnv's robot, "hand" or "panda" (the same hand on a Franka arm).
+    deadline: a time.perf_counter() value. The group playing when it passes stops after
+    its current call (play_pool), its cells keeping what ended (CellResult.unfinished);
+    groups not started by then are left out of the result, so a run under a wall-clock
+    limit returns what it played instead of nothing."""
     from tqdm.auto import tqdm
 
     from envs.lab import LabEnv
@@ -389,6 +401,8 @@ def evaluate(methods: Sequence[str], noises: Sequence[float], cases: Sequence[in
         groups = [[n] for n in noises] if method == "expert" else [noises]
         cells = {}
         for group in groups:
+            if deadline is not None and time.perf_counter() >= deadline:
+                break  # not started: its cells are left out
             bar.set_postfix_str(f"{METHOD_LABELS[method]} noise {', '.join(map(str, group))} cm")
             lab = LabEnv(case=cases[0], noise_cm=group[0], backend=backend, robot=robot)
             step_env, actor = method_actor(method, lab, hierarchies.get(method))
@@ -408,21 +422,31 @@ def evaluate(methods: Sequence[str], noises: Sequence[float], cases: Sequence[in
             runner = make_pool_runner(step_env, actor, reset, keys, cell, worlds, order=order)
             done_before = bar.n
             t0 = time.perf_counter()
-            success, length, pointer = run_pool(runner, jax.random.PRNGKey(seed), total * len(group), chunk,
-                                       (lambda f, b=done_before: bar.update(b + f - bar.n)) if progress else None,
-                                       tail_worlds=DEFAULT_TAIL_WORLDS.get(backend))
-            wall = time.perf_counter() - t0
-            for g, noise in enumerate(group):
-                for i, case in enumerate(cases):
-                    a = (g * len(cases) + i) * episodes
-                    ok, steps = success[a:a + episodes], length[a:a + episodes]
-                    mean_steps = float(steps[ok].mean()) if ok.any() else None
-                    stopped, done = progress_of(case, ok, pointer[a:a + episodes])
-                    cells[noise, case] = CellResult(method, noise, case, int(episodes), int(ok.sum()),
-                                                    mean_steps, wall, seed, stopped, done)
-        results.extend(cells[n, c] for n in noises for c in cases)
+            run = play_pool(runner, jax.random.PRNGKey(seed), total * len(group), chunk,
+                            (lambda f, b=done_before: bar.update(b + f - bar.n)) if progress else None,
+                            tail_worlds=DEFAULT_TAIL_WORLDS.get(backend), deadline=deadline)
+            cells.update(group_cells(method, group, cases, episodes, run, time.perf_counter() - t0, seed))
+        results.extend(cells[n, c] for n in noises for c in cases if (n, c) in cells)
     bar.close()
     return results
+
+
+def group_cells(method: str, group: Sequence[float], cases: Sequence[int], episodes: int, run: PoolRun,
+                wall_s: float, seed: int) -> dict:
+    """{(noise, case): CellResult} of one pool run over the cells of `group` x `cases`,
+    `episodes` each, in that order (noise major). Episodes the run did not end (stopped at
+    its deadline) count as failures and as the cell's `unfinished`."""
+    cells = {}
+    for g, noise in enumerate(group):
+        for i, case in enumerate(cases):
+            part = slice((g * len(cases) + i) * episodes, (g * len(cases) + i + 1) * episodes)
+            over = run.ended[part]
+            ok, steps = run.success[part] & over, run.length[part]
+            mean_steps = float(steps[ok].mean()) if ok.any() else None
+            stopped, done = progress_of(case, ok[over], run.pointer[part][over]) if over.any() else ({}, None)
+            cells[noise, case] = CellResult(method, noise, case, int(episodes), int(ok.sum()), mean_steps,
+                                            wall_s, seed, stopped, done, unfinished=int(episodes - over.sum()))
+    return cells
 
 
 def progress_of(case: int, success: np.ndarray, pointer: np.ndarray) -> tuple[dict, float]:
@@ -465,14 +489,20 @@ def format_table(cells: Sequence[CellResult]) -> str:
     episodes = sorted({c.episodes for c in cells})
     head = f"{'method':8s} {'noise':>8s} " + " ".join(f"{'Case ' + str(c):>7s}" for c in cases)
     lines = [f"Success rate (%), {'/'.join(map(str, episodes))} episodes per cell", head, "-" * len(head)]
+    unfinished = {(c.method, c.noise_cm, c.case): c for c in cells if c.unfinished}
     for m in methods:
         noises, m_cases, table = _grid(cells, m)
         for i, n in enumerate(noises):
             row = []
             for c in cases:
                 v = table[i, m_cases.index(c)] if c in m_cases else np.nan
-                row.append(f"{v:7.1f}" if np.isfinite(v) else f"{'-':>7s}")
+                cut = (m, n, c) in unfinished
+                row.append(f"{'>=' if cut else '':>2s}{v:5.1f}" if np.isfinite(v) else f"{'-':>7s}")
             lines.append(f"{METHOD_LABELS[m]:8s} {str(n) + ' cm':>8s} " + " ".join(row))
+    for (m, n, c), cell in unfinished.items():
+        lines.append(f">= {METHOD_LABELS[m]}, {n} cm, case {c}: {cell.unfinished} of {cell.episodes} episodes still "
+                     f"playing at the deadline, counted as failures ({cell.success_rate:.1f}-"
+                     f"{cell.success_rate_at_most:.1f} %)")
     return "\n".join(lines)
 
 

@@ -118,6 +118,7 @@ def test_evaluate_writes_table_json_and_heatmap(planner_run, tmp_path, capsys):
     (["--noise", "0.5", "--method", "gthsl"], "choose from 'hiker', 'roman', 'expert'"),
     (["--noise", "0.5", "--episodes", "0"], "must be >= 1"),
     (["--noise", "0.5", "--method", "hiker", "roman", "--checkpoint", "x"], "names one hierarchy"),
+    (["--noise", "0.5", "--deadline-s", "0"], "must be a finite number of seconds > 0"),
 ])
 def test_bad_arguments_are_one_line_errors(argv, message, capsys):
     with pytest.raises(SystemExit) as e:
@@ -125,6 +126,16 @@ def test_bad_arguments_are_one_line_errors(argv, message, capsys):
     assert e.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()[-1]
     assert message in err
+
+
+def test_a_deadline_passed_before_any_cell_writes_nothing_and_says_so(tmp_path, capsys):
+    js = tmp_path / "table.json"
+    rc = _evaluate_module().main(["--noise", "0.5", "1.0", "--cases", "1", "--episodes", "1", "--method", "expert",
+                                  "--backend", "mujoco", "--deadline-s", "1e-9", "--json", str(js), "--no-progress"])
+    captured = capsys.readouterr()
+    assert rc == 1 and not js.exists()
+    assert "not run (the --deadline-s 1e-09 had passed): Expert 0.5 cm case 1, Expert 1.0 cm case 1" in captured.out
+    assert "nothing to write" in captured.err
 
 
 def test_missing_checkpoint_names_the_path_and_the_command(tmp_path, capsys):
@@ -168,6 +179,16 @@ def test_pool_results_do_not_depend_on_the_pool_size():
         np.testing.assert_array_equal(a[done], b[done])
     assert (cut.length[~done] == 0).all() and cut.playing_age.tolist() == np.where(done, 0, first).tolist()
     assert tail.complete and tail.playing_age is None
+    # evaluate's cells of the cut run: the unended episodes count as failures, and the table
+    # marks the cell as a lower bound with its upper one
+    (cell,) = evaluation.group_cells("expert", [1.0], [1], 3, cut, 1.0, 0).values()
+    assert (cell.successes, cell.unfinished) == (int(done.sum()), int((~done).sum()))
+    assert cell.success_rate_at_most == 100.0 and cell.mean_success_steps == first
+    assert cell.stopped_at == {"7": 0} and cell.manipulations_done == 1.0  # over the ended episodes
+    table = evaluation.format_table([cell])
+    assert f">={cell.success_rate:5.1f}" in table and f"{int((~done).sum())} of 3 episodes still playing" in table
+    (whole,) = evaluation.group_cells("expert", [1.0], [1], 3, tail, 1.0, 0).values()
+    assert (whole.successes, whole.unfinished) == (3, 0) and ">=" not in evaluation.format_table([whole])
 
 
 def test_longest_first_plays_the_longest_labels_first():
