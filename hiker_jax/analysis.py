@@ -4,7 +4,7 @@
   folders, `pack_runs` writes many runs' curves into one small bundle (`*.runs.json.gz`,
   what results/ keeps of a sweep), `load_runs` reads both, `group_runs` groups them by skill
   model, method and seed from their config, `curve_summary` tabulates them.
-- Evaluation (Fig. 6): `load_evaluation` reads evaluate.py's --json, `load_skill_eval`
+- Evaluation (Fig. 6): `load_evaluation` reads evaluate.py's --json, `load_skill_evals`
   hiker_jax.skill_eval's.
 - Hidden states (Fig. 5): `load_networks` loads a skill's actor (exported policy or run
   directory) and, from a run directory's full training checkpoint, both critics;
@@ -387,13 +387,29 @@ def first_states(policy, subtask: int, episodes: int, start_bank=None, noise_cm:
     return np.asarray(normalize.normalize(policy.obs_stats, state.obs, policy.config.normalize_observations))
 
 
-def load_skill_eval(path: str) -> tuple[dict, dict[str, dict[int, float]]]:
-    """hiker_jax.skill_eval's --json: (meta, {"<noise> cm": {manipulation: success in [0, 1]}})."""
-    with open(path) as f:
-        data = json.load(f)
+def _skill_eval(data: dict) -> tuple[dict, dict[str, dict[int, float]]]:
     results = {f"{noise} cm": {int(k): v["success"] for k, v in cells.items() if not k.startswith("_")}
                for noise, cells in data["results"].items()}
     return {k: v for k, v in data.items() if k != "results"}, results
+
+
+def load_skill_evals(path: str) -> dict[str, tuple[dict, dict[str, dict[int, float]]]]:
+    """hiker_jax.skill_eval's --json, or several of them kept in one file under names (as
+    results/ keeps ROMAN's seven): {name: (meta, {"<noise> cm": {manipulation: success}})},
+    the name "" for a single evaluation."""
+    with open(path) as f:
+        data = json.load(f)
+    if "results" in data:
+        return {"": _skill_eval(data)}
+    if data and all(isinstance(v, dict) and "results" in v for v in data.values()):
+        return {name: _skill_eval(v) for name, v in data.items()}
+    raise ValueError(f"{path}: neither a skill_eval --json (no 'results') nor a map of names to them")
+
+
+def load_skill_eval(path: str) -> tuple[dict, dict[str, dict[int, float]]]:
+    """One skill_eval --json: (meta, {"<noise> cm": {manipulation: success in [0, 1]}})."""
+    (only,) = load_skill_evals(path).values()
+    return only
 
 
 # ------------------------------------------------------------------------------ networks

@@ -82,11 +82,12 @@ for row in analysis.curve_summary(skills, metric="success"):
 # %%
 evals = {}
 for root, path in sorted((r, p) for r in LOGS for p in glob.glob(os.path.join(r, "**", "skill_eval*.json"), recursive=True)):
-    meta, results = analysis.load_skill_eval(path)
-    # labelled by the folder the JSON lies in: several files evaluate a skill of one name
-    # (skill 2 before and after its fine-tune, the H100 default recipe)
-    evals[os.path.relpath(os.path.dirname(path), root)] = results
-    print(path, "->", meta["policy"])
+    # labelled by the folder the JSON lies in (several files evaluate a skill of one name:
+    # skill 2 before and after its fine-tune, the H100 default recipe) and, for a file that
+    # keeps several evaluations, their names
+    for name, (meta, results) in analysis.load_skill_evals(path).items():
+        evals[os.path.join(os.path.relpath(os.path.dirname(path), root), name).rstrip("/")] = results
+        print(path + (f" [{name}]" if name else ""), "->", meta["policy"])
 if evals:
     fig = plots.plot_skill_success(evals)
     plots.show(fig, f"{FIGURES}/skill_success.png")

@@ -295,3 +295,20 @@ def test_a_run_kept_with_its_metrics_gzipped_reads_as_the_csv(tmp_path):
                             capture_output=True, text=True, timeout=120) for r in (plain_run, kept)]
     assert all(c.returncode == 0 for c in costs), costs[1].stderr
     assert costs[0].stdout.replace(str(plain_run), "RUN") == costs[1].stdout.replace(str(kept), "RUN")
+
+
+def test_skill_evals_read_one_evaluation_or_several_kept_under_names(tmp_path):
+    """Notebook 03 reads every skill_eval JSON under results/; ROMAN's seven are one file."""
+    from hiker_jax import analysis
+
+    one = {"policy": "p1", "results": {"0.5": {"1": {"success": 0.75}, "_wall_s": 1.0}}}
+    single, merged, bad = tmp_path / "a.json", tmp_path / "b.json", tmp_path / "c.json"
+    single.write_text(json.dumps(one))
+    merged.write_text(json.dumps({"skill1": one, "skill2": dict(one, policy="p2")}))
+    bad.write_text(json.dumps({"skill1": {"policy": "p"}}))
+    assert analysis.load_skill_evals(str(single)) == {"": ({"policy": "p1"}, {"0.5 cm": {1: 0.75}})}
+    assert analysis.load_skill_eval(str(single)) == ({"policy": "p1"}, {"0.5 cm": {1: 0.75}})
+    both = analysis.load_skill_evals(str(merged))
+    assert list(both) == ["skill1", "skill2"] and both["skill2"][0] == {"policy": "p2"}
+    with pytest.raises(ValueError, match="c.json"):
+        analysis.load_skill_evals(str(bad))
