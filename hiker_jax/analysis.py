@@ -406,12 +406,6 @@ def load_skill_evals(path: str) -> dict[str, tuple[dict, dict[str, dict[int, flo
     raise ValueError(f"{path}: neither a skill_eval --json (no 'results') nor a map of names to them")
 
 
-def load_skill_eval(path: str) -> tuple[dict, dict[str, dict[int, float]]]:
-    """One skill_eval --json: (meta, {"<noise> cm": {manipulation: success in [0, 1]}})."""
-    (only,) = load_skill_evals(path).values()
-    return only
-
-
 # ------------------------------------------------------------------------------ networks
 @dataclasses.dataclass(frozen=True, eq=False)
 class NetworkSet:

@@ -307,7 +307,6 @@ def test_skill_evals_read_one_evaluation_or_several_kept_under_names(tmp_path):
     merged.write_text(json.dumps({"skill1": one, "skill2": dict(one, policy="p2")}))
     bad.write_text(json.dumps({"skill1": {"policy": "p"}}))
     assert analysis.load_skill_evals(str(single)) == {"": ({"policy": "p1"}, {"0.5 cm": {1: 0.75}})}
-    assert analysis.load_skill_eval(str(single)) == ({"policy": "p1"}, {"0.5 cm": {1: 0.75}})
     both = analysis.load_skill_evals(str(merged))
     assert list(both) == ["skill1", "skill2"] and both["skill2"][0] == {"policy": "p2"}
     with pytest.raises(ValueError, match="c.json"):
