@@ -29,6 +29,7 @@ import jax
 from envs.lab import LabEnv
 from envs.lab.experts import scripted_policy
 from envs.lab.experts_rollout import rollout_cells
+from envs.lab.physics import mjx_matmul_precision
 
 GROUPS = (1, 2, 3, 4, 5, 6, 7)
 
@@ -167,6 +168,7 @@ def main():
       return
     os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
     payload = dict(backend=args.backend, device=device.device_kind, platform=platform.platform(),
+                   mjx_matmul_precision=mjx_matmul_precision() if args.backend == "mjx" else None,
                    episodes_per_cell=args.episodes, seed=args.seed, pool_worlds=pool_worlds,
                    total_wall_s=time.perf_counter() - t_all, results=[results[k] for k in results])
     with open(args.json, "w") as f:
@@ -186,7 +188,7 @@ def main():
       write_json()
   total = time.perf_counter() - t_all
   print(f"\nbackend {args.backend}, device {device.device_kind}, {args.episodes} episodes per cell, "
-        f"total wall {total:.1f} s")
+        f"total wall {total:.1f} s" + (f", MJX matmul precision {mjx_matmul_precision()}" if args.backend == "mjx" else ""))
   for kind in kinds:
     title = ("skill episodes: success of each manipulation's expert" if kind == "subtask"
              else "long horizon: success of the chaining expert per evaluation case")
@@ -194,6 +196,11 @@ def main():
     if not noises:
       continue
     print(f"\n{title}\n{table(results, kind, noises)}")
+    if kind == "case":  # a long-horizon episode ends before its cap only on success or non-finite physics
+      early = {n: sum(f["decisions"] < results[(kind, n)]["decision_cap"] for c in results[(kind, n)]["cells"].values()
+                      for f in c.get("failed", [])) for n in noises}
+      print("  failed episodes that ended before the cap (non-finite physics): "
+            + ", ".join(f"{k} at {n} cm" for n, k in early.items()))
     for n in noises:  # where the failures stopped (pooled runs record them)
       for g, c in results[(kind, n)]["cells"].items():
         if c.get("failed"):

@@ -107,3 +107,33 @@ def test_mjx_and_mujoco_agree(mjx_env, cenv):
     np.testing.assert_allclose(qm, qc, atol=1e-3)
     np.testing.assert_allclose(np.asarray(sm.obs), np.asarray(sc.obs), atol=5e-3)
     assert float(sm.reward) == pytest.approx(float(sc.reward), abs=1e-4)
+
+
+def test_mjx_physics_traces_its_products_in_true_float32(monkeypatch):
+  """Every matrix product of an MJX env step's physics is traced at HIGHEST (on GPUs JAX's
+  default is TF32), except the few MJX itself pins (at HIGH); "default" (e.g. from
+  $HIKER_MJX_MATMUL_PRECISION) leaves ours unset; an unknown precision is an error naming
+  the valid ones."""
+  import re
+
+  from envs.lab.physics import MjxPhysics
+
+  scene = LabEnv(subtasks=(6,), backend="mujoco").scene
+  ctrl = jnp.zeros(scene.model.nu)
+
+  def precisions(physics):  # each dot_general's precision parameter ("" where unset)
+    state = physics.init(jnp.asarray(scene.model.qpos0, jnp.float32))
+    eqns = str(jax.make_jaxpr(physics.step)(state, ctrl))
+    params = [m.group(1) for m in re.finditer(r"dot_general\[(.*?)\n\s*\]", eqns, re.S)]
+    return [re.search(r"precision=\((\S+),", p).group(1) if "precision=" in p else "" for p in params]
+
+  ours = precisions(MjxPhysics(scene))
+  assert len(ours) > 50 and ours.count("Precision.HIGHEST") >= len(ours) - 4, ours
+  assert set(ours) <= {"Precision.HIGHEST", "Precision.HIGH"}, set(ours)
+  monkeypatch.setenv("HIKER_MJX_MATMUL_PRECISION", "default")
+  physics = MjxPhysics(scene)
+  default = precisions(physics)
+  assert physics.matmul_precision == "default" and "Precision.HIGHEST" not in default
+  assert default.count("") == ours.count("Precision.HIGHEST")
+  with pytest.raises(ValueError, match="tf33.*highest"):
+    MjxPhysics(scene, matmul_precision="tf33")

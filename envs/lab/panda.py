@@ -51,7 +51,7 @@ import numpy as np
 from flax import struct
 from mujoco import mjx
 
-from envs.lab.physics import BACKENDS, MjxPhysics, MujocoPhysics, PhysicsState, PhysicsView, _reshape_out
+from envs.lab.physics import BACKENDS, MjxPhysics, MujocoPhysics, PhysicsState, PhysicsView, _reshape_out, precision_scope, sensors
 
 # --- Franka's published kinematics (modified DH, Craig) and limits ---------------------
 DH_A = (0.0, 0.0, 0.0, 0.0825, -0.0825, 0.0, 0.088)
@@ -591,10 +591,9 @@ class PandaMjxPhysics(MjxPhysics):
       d = d.replace(ctrl=jnp.concatenate([tau, ctrl[3:]]).astype(jnp.float32))
       return (mjx.step(self.model_no_sensors, d), ctl), None
 
-    (d, ctl), _ = jax.lax.scan(body, (state.raw, state.ctl), None, length=self.substeps)
-    d = mjx.sensor_pos(self.model, d)  # as MjxPhysics.step: the last step's sensors
-    d = mjx.sensor_vel(self.model, d)
-    d = mjx.sensor_acc(self.model, d)
+    with precision_scope(self.matmul_precision):  # as MjxPhysics.step
+      (d, ctl), _ = jax.lax.scan(body, (state.raw, state.ctl), None, length=self.substeps)
+      d = sensors(self.model, d)  # the last step's sensors
     return PandaPhysicsState(raw=d, view=PhysicsView(d.qpos, d.qvel, d.sensordata), ctl=ctl)
 
 

@@ -6,6 +6,12 @@ the only physics quantities the task code reads.
 
 * `MjxPhysics`: mjx.put_model / mjx.step in a lax.scan; the raw state is an mjx.Data.
   Physics steps run with sensors disabled; sensors are evaluated once per env step.
+  Its matrix products are traced at `matmul_precision` ("highest" by default, i.e. true
+  float32): JAX's default on recent NVIDIA GPUs is TF32 (10 mantissa bits), which MuJoCo
+  Playground documents as degrading MJX on Ampere and later cards. Only the physics is
+  affected; the networks keep the default. The environment variable
+  HIKER_MJX_MATMUL_PRECISION overrides it (e.g. "default", for an A/B run); on a CPU
+  every setting computes in float32.
 * `MujocoPhysics`: C MuJoCo through jax.pure_callback into mujoco.rollout (a persistent
   thread pool, one MjData per thread made once). A vmapped batch reaches ONE callback
   (vmap_method="broadcast_all"). The raw state is MuJoCo's full physics state in
@@ -17,6 +23,7 @@ sensors before integrating), i.e. it lags qpos by one physics step (5 ms) identi
 """
 from __future__ import annotations
 
+import contextlib
 import copy
 import os
 import threading
@@ -33,6 +40,23 @@ from mujoco import rollout as mj_rollout
 from envs.lab.scene import Scene
 
 BACKENDS = ("mjx", "mujoco")
+# jax.default_matmul_precision's values that this module accepts for MJX's physics
+MATMUL_PRECISIONS = ("default", "high", "highest", "bfloat16", "tensorfloat32", "float32")
+
+
+def mjx_matmul_precision(value: str | None = None) -> str:
+  """The precision MJX physics is traced with: `value`, else $HIKER_MJX_MATMUL_PRECISION,
+  else "highest". ValueError for anything but MATMUL_PRECISIONS."""
+  value = value or os.environ.get("HIKER_MJX_MATMUL_PRECISION") or "highest"
+  if value not in MATMUL_PRECISIONS:
+    raise ValueError(f"MJX matmul precision {value!r} is not one of {', '.join(MATMUL_PRECISIONS)}")
+  return value
+
+
+def precision_scope(value: str):
+  """The trace-time context for MJX physics at `value`; "default" adds none (JAX's own
+  default, exactly what an unwrapped trace gets)."""
+  return contextlib.nullcontext() if value == "default" else jax.default_matmul_precision(value)
 
 
 @struct.dataclass
@@ -57,8 +81,9 @@ class MjxPhysics:
 
   name = "mjx"
 
-  def __init__(self, scene: Scene):
+  def __init__(self, scene: Scene, matmul_precision: str | None = None):
     self.scene = scene
+    self.matmul_precision = mjx_matmul_precision(matmul_precision)
     m = scene.model
     self.model = mjx.put_model(m)
     m_fast = _copy_model(m)
@@ -73,10 +98,11 @@ class MjxPhysics:
     mj_forward gives); running only kinematics keeps a second full MJX step out of the
     compiled program.
     """
-    d = mjx.make_data(self.model)
-    d = d.replace(qpos=qpos.astype(jnp.float32))
-    d = mjx.kinematics(self.model, d)
-    d = mjx.sensor_pos(self.model, d)
+    with precision_scope(self.matmul_precision):
+      d = mjx.make_data(self.model)
+      d = d.replace(qpos=qpos.astype(jnp.float32))
+      d = mjx.kinematics(self.model, d)
+      d = mjx.sensor_pos(self.model, d)
     return PhysicsState(raw=d, view=PhysicsView(d.qpos, d.qvel, d.sensordata))
 
   def step(self, state: PhysicsState, ctrl: jax.Array) -> PhysicsState:
@@ -86,13 +112,19 @@ class MjxPhysics:
     def body(d, _):
       return mjx.step(self.model_no_sensors, d), None
 
-    d, _ = jax.lax.scan(body, d, None, length=self.substeps)
-    # d still holds the last step's pre-integration kinematics and constraint forces, which
-    # is exactly where C MuJoCo's mj_step evaluates its sensors.
-    d = mjx.sensor_pos(self.model, d)
-    d = mjx.sensor_vel(self.model, d)
-    d = mjx.sensor_acc(self.model, d)
+    with precision_scope(self.matmul_precision):
+      d, _ = jax.lax.scan(body, d, None, length=self.substeps)
+      # d still holds the last step's pre-integration kinematics and constraint forces,
+      # which is exactly where C MuJoCo's mj_step evaluates its sensors.
+      d = sensors(self.model, d)
     return PhysicsState(raw=d, view=PhysicsView(d.qpos, d.qvel, d.sensordata))
+
+
+def sensors(model, d):
+  """MJX's position, velocity and acceleration sensors of d, as C MuJoCo's mj_step has them."""
+  d = mjx.sensor_pos(model, d)
+  d = mjx.sensor_vel(model, d)
+  return mjx.sensor_acc(model, d)
 
 
 def _copy_model(m: mujoco.MjModel) -> mujoco.MjModel:
