@@ -347,8 +347,10 @@ def train(
     count = 0
     last_saved = start if resume else None
     if start < total_iterations:
+        precision = getattr(getattr(env, "physics", None), "matmul_precision", None)  # MJX only
         say(f"{total_iterations - start} iterations of {per_iteration} env steps "
-            f"({config.num_envs} worlds x {config.unroll_length}); the first one compiles.")
+            f"({config.num_envs} worlds x {config.unroll_length}); the first one compiles."
+            + (f" MJX physics at matmul precision {precision!r}." if precision else ""))
     started = time.perf_counter()
     cap = getattr(env, "max_steps", 0) or 0  # episode cap in decisions (the lab: 800 / 2400)
     window = EpisodeWindow(math.ceil(cap / (config.unroll_length * config.log_every_iterations)))
