@@ -11,7 +11,7 @@ the only physics quantities the task code reads.
   Playground documents as degrading MJX on Ampere and later cards. Only the physics is
   affected; the networks keep the default. The environment variable
   HIKER_MJX_MATMUL_PRECISION overrides it (e.g. "default", for an A/B run); on a CPU
-  every setting computes in float32.
+  "default" and "highest" both compute in float32.
 * `MujocoPhysics`: C MuJoCo through jax.pure_callback into mujoco.rollout (a persistent
   thread pool, one MjData per thread made once). A vmapped batch reaches ONE callback
   (vmap_method="broadcast_all"). The raw state is MuJoCo's full physics state in
