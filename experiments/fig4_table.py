@@ -25,11 +25,12 @@ def _end(run: analysis.RunLog, key: str, last: int = 5) -> float:
     return float(np.mean(y[-last:])) if len(y) else float("nan")
 
 
-def table(runs: Sequence[analysis.RunLog], walls: dict[str, float]) -> str:
-    """Markdown tables of `runs` grouped by setting and method; `walls` maps run path to wall s."""
+def table(runs: Sequence[analysis.RunLog], walls: dict[str, float], area_from_decision: int = 0) -> str:
+    """Markdown tables of `runs` grouped by setting and method; `walls` maps run path to wall s;
+    area_from_decision: analysis.curve_summary's ("over the run" from there)."""
     lines = []
     groups = analysis.group_runs(runs)
-    summary = {(r["model"], r["method"]): r for r in analysis.curve_summary(groups)}
+    summary = {(r["model"], r["method"]): r for r in analysis.curve_summary(groups, area_from_decision=area_from_decision)}
     for model, methods in groups.items():
         first = next(iter(methods.values()))[0]
         subtasks = sorted(k.split("/", 1)[1] for k in first.columns
@@ -85,11 +86,15 @@ def wall_seconds(roots: Sequence[str]) -> dict[str, float]:
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("roots", nargs="+", help="run bundles (*.runs.json.gz) or folders of run directories")
+    parser.add_argument("--area-from-decision", type=int, default=0,
+                        help="'over the run' leaves out the points before every world has played this "
+                             "many decisions (800, the skill episode cap: where the logger's windowed "
+                             "columns start since 2026-12-20; 0: every point, as the tables were made)")
     args = parser.parse_args(argv)
     runs, _ = analysis.split_finetunes(analysis.load_runs(args.roots))
     if not runs:
         raise SystemExit(f"no runs under {' '.join(args.roots)}")
-    print(table(runs, wall_seconds(args.roots)))
+    print(table(runs, wall_seconds(args.roots), args.area_from_decision))
 
 
 if __name__ == "__main__":

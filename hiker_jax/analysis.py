@@ -152,11 +152,14 @@ def load_runs(roots: Sequence[str]) -> list[RunLog]:
 
 
 def curve_summary(groups: Mapping[str, Mapping[str, Sequence[RunLog]]], metric: str = "success",
-                  key: str = "mean", last: int = 5) -> list[dict]:
+                  key: str = "mean", last: int = 5, area_from_decision: int = 0) -> list[dict]:
     """Per (model, method): the mean over its last `last` logged points of `metric`'s `key`
     curve (windowed where logged) for each seed, and their mean, min and max over seeds, and
     the mean over the whole curve (the area under it per env step, which counts how early a
-    method learns). One dict per (model, method), in the groups' order."""
+    method learns). area_from_decision > 0: the area leaves out the points before every
+    world has played that many decisions (num_envs x it env steps; the episode cap is where
+    the logger's windowed columns start, hiker_jax.rl.loop.EpisodeWindow). One dict per
+    (model, method), in the groups' order."""
     rows = []
     for model, methods in groups.items():
         for method, runs in methods.items():
@@ -166,7 +169,7 @@ def curve_summary(groups: Mapping[str, Mapping[str, Sequence[RunLog]]], metric: 
                 if not len(x):
                     continue
                 finals.append(float(np.mean(y[-last:])))
-                areas.append(float(np.mean(y)))
+                areas.append(float(np.mean(y[x >= area_from_decision * run.config.get("num_envs", 0)])))
                 steps.append(float(x[-1]))
             if finals:
                 rows.append(dict(model=model, method=method, seeds=[r.seed for r in runs], env_steps=min(steps),

@@ -212,6 +212,15 @@ def test_run_bundle_round_trips_and_keeps_settings_apart(tmp_path):
             if r.config["num_envs"] == 128]
     assert row["final"] == pytest.approx(float(np.mean(ends)))
     assert row["final_min"] <= row["final"] <= row["final_max"] and 0.0 <= row["area"] <= 1.0
+    # the area from decision 4,000 on leaves out each run's points before 4,000 x 128 env steps
+    late, = [r for r in analysis.curve_summary(groups, area_from_decision=4000) if "128" in r["model"]]
+    areas = []
+    for r in loaded:
+        if r.config["num_envs"] == 128:
+            x, y = plots.series(r.columns, "success_window/mean")
+            areas.append(np.mean(y[x >= 4000 * 128]))
+            assert (x < 4000 * 128).any() and (x >= 4000 * 128).any()
+    assert late["area"] == pytest.approx(float(np.mean(areas))) and late["final"] == row["final"]
 
     # A sweep finished over two sessions: the second call's bundle merges the first's, its
     # own run replacing the bundled one of the same path, and keeps both commands.

@@ -216,7 +216,11 @@ class EpisodeWindow:
     All worlds start together, so episodes that run to the time cap end in waves (every
     max_steps / unroll_length iterations) and one interval's success rate swings between
     the short successful episodes and a wave of timeouts. Over a window as long as the
-    episode cap every start time is represented: `*_window/` columns are the honest curve."""
+    episode cap every start time is represented: `*_window/` columns are the honest curve.
+    Until the window has seen that many intervals they are NaN: before every world has
+    played one episode cap only the short (mostly successful) episodes have ended, so a
+    BC-started run would read ~100 % success there (measured: 96-100 % in a skill 2
+    fine-tune's first 80 iterations, 45-50 % after)."""
 
     def __init__(self, intervals: int):
         self.intervals = max(1, int(intervals))
@@ -230,6 +234,8 @@ class EpisodeWindow:
     def scalars(self, config) -> dict[str, float]:
         episodes, returns, successes = (sum(r[i] for r in self._rows) for i in range(3))
         out, nan = {}, float("nan")
+        if len(self._rows) < self.intervals:  # not yet one episode cap since the worlds started
+            episodes = np.zeros_like(episodes)
         for i, s in enumerate(config.subtasks):
             name = f"{s}_{SUBTASK_NAMES[s]}"
             out[f"reward_window/{name}"] = float(returns[i] / episodes[i]) if episodes[i] > 0 else nan
