@@ -124,7 +124,7 @@ def measure_time_to_success(config, env, demos, num_envs: int, n_devices: int, t
     if config.bc_pretrain_steps > 0 and demos_device is not None:
         state, _ = parallel.compile_pretrain(trainer, mesh)(state, demos_device)
     cap = getattr(env, "max_steps", 0) or 0
-    window = EpisodeWindow(math.ceil(cap / (config.unroll_length * config.log_every_iterations)))
+    window = EpisodeWindow(math.ceil(cap / (config.unroll_length * config.log_every_iterations)), cap)
     sums, count, success, first_s, reached = {}, 0, float("nan"), None, False
     curve = []
     it = 0
@@ -138,7 +138,7 @@ def measure_time_to_success(config, env, demos, num_envs: int, n_devices: int, t
         count += 1
         elapsed = time.perf_counter() - started
         if it % config.log_every_iterations == 0:
-            scalars = _scalars(config, sums, count, window)
+            scalars = _scalars(config, sums, count, window, it * config.unroll_length)
             sums, count = {}, 0
             success = scalars["success_window/mean"]
             curve.append((it * per_iteration, round(elapsed, 2), success))

@@ -263,22 +263,26 @@ def test_kan_agents_refit_their_grids_ten_times_in_the_first_half(iterations):
     assert refit_steps[-1] <= iterations * per_iteration // 2
 
 
-def test_episode_window_reads_nan_until_it_spans_one_episode_cap():
-  """The windowed success is NaN until the window holds `intervals` log intervals (before
-  that only short episodes have ended), then the ratio of the window's sums."""
+def test_episode_window_reads_nan_until_the_worlds_have_played_one_episode_cap():
+  """The windowed success is NaN until the worlds have played `episode_cap` decisions
+  (before that only short episodes have ended), then the ratio of the window's sums over
+  its last `intervals` log intervals."""
   from hiker_jax.rl.loop import EpisodeWindow
 
   config = dataclasses.replace(configs.get("skill2"), subtasks=(2, 6))
-  window = EpisodeWindow(3)
+  window = EpisodeWindow(3, episode_cap=30)
   rows = [([4, 0], [40.0, 0.0], [4, 0]), ([2, 1], [10.0, 5.0], [1, 1]), ([2, 3], [6.0, 3.0], [0, 1]),
           ([1, 1], [1.0, 1.0], [1, 0])]
-  window.add(*rows[0])
-  window.add(*rows[1])
+  window.add(*rows[0], world_decisions=10)
+  window.add(*rows[1], world_decisions=20)
   assert all(np.isnan(v) for v in window.scalars(config).values())
-  window.add(*rows[2])
+  window.add(*rows[2], world_decisions=30)
   out = window.scalars(config)
   assert out["success_window/2_pick_drop"] == pytest.approx(5 / 8)
   assert out["success_window/6_push"] == pytest.approx(2 / 4) and out["success_window/mean"] == pytest.approx(7 / 12)
-  window.add(*rows[3])  # the first interval leaves the window
+  window.add(*rows[3], world_decisions=40)  # the first interval leaves the window
   out = window.scalars(config)
   assert out["success_window/2_pick_drop"] == pytest.approx(2 / 5) and out["reward_window/6_push"] == pytest.approx(9 / 5)
+  resumed = EpisodeWindow(3, episode_cap=30)  # a resumed run's worlds are as old as before
+  resumed.add(*rows[3], world_decisions=40)
+  assert resumed.scalars(config)["success_window/2_pick_drop"] == 1.0

@@ -217,25 +217,29 @@ class EpisodeWindow:
     max_steps / unroll_length iterations) and one interval's success rate swings between
     the short successful episodes and a wave of timeouts. Over a window as long as the
     episode cap every start time is represented: `*_window/` columns are the honest curve.
-    Until the window has seen that many intervals they are NaN: before every world has
-    played one episode cap only the short (mostly successful) episodes have ended, so a
+    Until every world has played one episode cap (`episode_cap` decisions, given with each
+    interval as `world_decisions`: the worlds' age, which a resumed run carries on) they
+    are NaN: before that only the short (mostly successful) episodes have ended, so a
     BC-started run would read ~100 % success there (measured: 96-100 % in a skill 2
     fine-tune's first 80 iterations, 45-50 % after)."""
 
-    def __init__(self, intervals: int):
+    def __init__(self, intervals: int, episode_cap: int = 0):
         self.intervals = max(1, int(intervals))
+        self.episode_cap = int(episode_cap)
+        self.world_decisions: Optional[int] = None
         self._rows: list = []
 
-    def add(self, episodes, returns, successes) -> None:
+    def add(self, episodes, returns, successes, world_decisions: Optional[int] = None) -> None:
         self._rows.append((np.asarray(episodes, np.float64), np.asarray(returns, np.float64),
                            np.asarray(successes, np.float64)))
         self._rows = self._rows[-self.intervals:]
+        self.world_decisions = world_decisions
 
     def scalars(self, config) -> dict[str, float]:
         episodes, returns, successes = (sum(r[i] for r in self._rows) for i in range(3))
         out, nan = {}, float("nan")
-        if len(self._rows) < self.intervals:  # not yet one episode cap since the worlds started
-            episodes = np.zeros_like(episodes)
+        if self.world_decisions is not None and self.world_decisions < self.episode_cap:
+            episodes = np.zeros_like(episodes)  # not yet one episode cap since the worlds started
         for i, s in enumerate(config.subtasks):
             name = f"{s}_{SUBTASK_NAMES[s]}"
             out[f"reward_window/{name}"] = float(returns[i] / episodes[i]) if episodes[i] > 0 else nan
@@ -246,14 +250,16 @@ class EpisodeWindow:
         return out
 
 
-def _scalars(config, history_sums: dict, count: int, window: Optional[EpisodeWindow] = None) -> dict[str, float]:
-    """Aggregate per-iteration metrics over a log interval into named scalars."""
+def _scalars(config, history_sums: dict, count: int, window: Optional[EpisodeWindow] = None,
+             world_decisions: Optional[int] = None) -> dict[str, float]:
+    """Aggregate per-iteration metrics over a log interval into named scalars.
+    world_decisions: decisions each world has played by the interval's end (EpisodeWindow)."""
     out = {}
     episodes = history_sums.pop("episodes")
     returns = history_sums.pop("episode_return_sum")
     successes = history_sums.pop("success_sum")
     if window is not None:
-        window.add(episodes, returns, successes)
+        window.add(episodes, returns, successes, world_decisions)
     nan = float("nan")  # no episode of that subtask ended in the interval
     for i, s in enumerate(config.subtasks):
         name = f"{s}_{SUBTASK_NAMES[s]}"
@@ -359,7 +365,7 @@ def train(
             + (f" MJX physics at matmul precision {precision!r}." if precision else ""))
     started = time.perf_counter()
     cap = getattr(env, "max_steps", 0) or 0  # episode cap in decisions (the lab: 800 / 2400)
-    window = EpisodeWindow(math.ceil(cap / (config.unroll_length * config.log_every_iterations)))
+    window = EpisodeWindow(math.ceil(cap / (config.unroll_length * config.log_every_iterations)), cap)
     try:
         for it in range(start, total_iterations):
             state, metrics = iteration(state, demos_device)
@@ -382,7 +388,7 @@ def train(
             # a run stopped by max_minutes logs its partial interval too
             if (done_iterations % config.log_every_iterations == 0
                     or done_iterations == total_iterations or out_of_time):
-                scalars = _scalars(config, sums, count, window)
+                scalars = _scalars(config, sums, count, window, done_iterations * config.unroll_length)
                 scalars["iteration"] = done_iterations
                 history.append({"env_steps": steps, **scalars})
                 logger.log(steps, scalars)
