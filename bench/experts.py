@@ -196,9 +196,11 @@ def main():
     if not noises:
       continue
     print(f"\n{title}\n{table(results, kind, noises)}")
-    if kind == "case":  # a long-horizon episode ends before its cap only on success or non-finite physics
+    recorded = [n for n in noises if all("failed" in c for c in results[(kind, n)]["cells"].values())]
+    if kind == "case" and recorded:  # pooled runs record failures; a long-horizon episode ends
+      # before its cap only on success or non-finite physics
       early = {n: sum(f["decisions"] < results[(kind, n)]["decision_cap"] for c in results[(kind, n)]["cells"].values()
-                      for f in c.get("failed", [])) for n in noises}
+                      for f in c["failed"]) for n in recorded}
       print("  failed episodes that ended before the cap (non-finite physics): "
             + ", ".join(f"{k} at {n} cm" for n, k in early.items()))
     for n in noises:  # where the failures stopped (pooled runs record them)
