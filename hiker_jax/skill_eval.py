@@ -8,6 +8,7 @@ bench/experts.py for the same seed and noise, so a skill meets the expert's epis
 
     python -m hiker_jax.skill_eval --policy runs/skill1_seed0 --noise 0.5 --episodes 1000
     python -m hiker_jax.skill_eval --policy runs/skill1_seed0 --start-bank runs/starts/expert.npz
+    python -m hiker_jax.skill_eval --policy runs/skill1_panda --robot panda --episodes 100
 
 --start-bank: every episode starts from a played scene of that bank (envs/lab/start_bank.py:
 what the long-horizon chain leaves), not a placed one; manipulation 1 has none and is left out.
@@ -43,17 +44,19 @@ class MeanActor:
 
 
 def evaluate_skill(policy, subtasks: Sequence[int], noise_cm: float, episodes: int, backend: str,
-                   seed: int = 0, max_decisions: Optional[int] = None, start_bank=None) -> dict:
+                   seed: int = 0, max_decisions: Optional[int] = None, start_bank=None,
+                   robot: str = "hand") -> dict:
     """{subtask: {"episodes", "success", "objective", "mean_decisions"}} plus "_wall_s" and
     "_compile_s". objective: the share of episodes that met the manipulation's objective,
     returned to the start or not (success also needs the return).
-    start_bank: a start_bank.StartBank every episode starts from (None: placed starts)."""
+    start_bank: a start_bank.StartBank every episode starts from (None: placed starts).
+    robot: "hand" (the floating hand) or "panda" (the same hand on the Franka arm)."""
     from envs.lab import LabEnv
     from envs.lab.experts_rollout import rollout_cells
 
     subtasks = tuple(int(s) for s in subtasks)
     played = dict(start_bank=start_bank, played_start_fraction=1.0) if start_bank is not None else {}
-    envs = [LabEnv(subtasks=(s,), noise_cm=noise_cm, backend=backend, **played) for s in subtasks]
+    envs = [LabEnv(subtasks=(s,), noise_cm=noise_cm, backend=backend, robot=robot, **played) for s in subtasks]
     key = jax.random.fold_in(jax.random.PRNGKey(seed), int(noise_cm * 100))
     r = rollout_cells(envs, MeanActor(policy), episodes, key, steps=max_decisions)
     cells = {s: {k: c[k] for k in ("episodes", "success", "objective", "mean_decisions")}
@@ -77,6 +80,8 @@ def main(argv=None) -> int:
                    help="a run directory's iteration to evaluate (default: its latest)")
     p.add_argument("--start-bank", default=None, metavar="FILE",
                    help="start every episode from this bank's played scenes (python -m envs.lab.start_bank)")
+    p.add_argument("--robot", choices=("hand", "panda"), default="hand",
+                   help="the floating hand, or the same hand on the Franka Panda arm")
     args = p.parse_args(argv)
     if any(n < 0 for n in args.noise):
         p.error(f"--noise must be >= 0 cm, got {args.noise}")
@@ -107,10 +112,11 @@ def main(argv=None) -> int:
     results = {}
     starts = f"played starts from {args.start_bank}" if bank is not None else "placed starts"
     print(f"{policy.config.name} ({args.policy}), deterministic, {args.episodes} episodes per cell, {starts}, "
-          f"backend {backend} on {jax.devices()[0].device_kind}")
+          f"robot {args.robot}, backend {backend} on {jax.devices()[0].device_kind}")
     print("noise_cm " + " ".join(f"{s:>8d}" for s in subtasks) + "   wall_s")
     for noise in args.noise:
-        cells = evaluate_skill(policy, subtasks, noise, args.episodes, backend, args.seed, start_bank=bank)
+        cells = evaluate_skill(policy, subtasks, noise, args.episodes, backend, args.seed, start_bank=bank,
+                              robot=args.robot)
         results[str(noise)] = {str(k): v for k, v in cells.items()}
         print(f"{noise:8.1f} " + " ".join(f"{100 * cells[s]['success']:7.1f}%" for s in subtasks)
               + f"   {cells['_wall_s']:.1f}", flush=True)
@@ -119,7 +125,7 @@ def main(argv=None) -> int:
         with open(args.json, "w") as f:
             json.dump(dict(policy=args.policy, config=policy.config.name, episodes=args.episodes,
                            backend=backend, device=jax.devices()[0].device_kind, seed=args.seed,
-                           start_bank=args.start_bank,
+                           start_bank=args.start_bank, robot=args.robot,
                            step=policy.step, results=results), f, indent=2)
     return 0
 
