@@ -67,6 +67,7 @@ def evaluate_skill(policy, subtasks: Sequence[int], noise_cm: float, episodes: i
 
 def main(argv=None) -> int:
     from hiker_jax import policy_io
+    from hiker_jax.configs import ROBOTS
 
     p = argparse.ArgumentParser(prog="python -m hiker_jax.skill_eval", description=__doc__.split("\n")[0])
     p.add_argument("--policy", required=True, help="a skill's run directory or exported policy")
@@ -80,7 +81,7 @@ def main(argv=None) -> int:
                    help="a run directory's iteration to evaluate (default: its latest)")
     p.add_argument("--start-bank", default=None, metavar="FILE",
                    help="start every episode from this bank's played scenes (python -m envs.lab.start_bank)")
-    p.add_argument("--robot", choices=("hand", "panda"), default="hand",
+    p.add_argument("--robot", choices=ROBOTS, default="hand",
                    help="the floating hand, or the same hand on the Franka Panda arm")
     args = p.parse_args(argv)
     if any(n < 0 for n in args.noise):

@@ -55,13 +55,24 @@ def test_smaller_exports_shrink_and_act_like_the_float32_policy(tmp_path):
         policy_io.export_policy(policy, str(tmp_path / "bad"), weights_dtype="int4")
 
 
-def test_the_arm_plays_the_same_episode_counts_and_a_bad_robot_errors(policy, tmp_path):
-    """robot="panda" evaluates on the Franka arm (issue 10's fine-tunes are chosen this way) with
-    the same episode counts as the hand; an unknown robot is an error in the API and the CLI."""
-    hand = skill_eval.evaluate_skill(policy, (1,), 0.5, episodes=2, backend="mujoco", max_decisions=4)
-    arm = skill_eval.evaluate_skill(policy, (1,), 0.5, episodes=2, backend="mujoco", max_decisions=4,
+def test_the_arm_is_the_robot_of_every_episode_and_a_bad_robot_errors(policy, monkeypatch):
+    """robot="panda" builds every manipulation's env with the Franka arm (issue 10's fine-tunes
+    are chosen this way) and plays the same episode counts; an unknown robot is an error in the
+    API and the CLI."""
+    import envs.lab
+
+    robots = []
+    real = envs.lab.LabEnv
+
+    def recording(*args, **kwargs):
+        env = real(*args, **kwargs)
+        robots.append(env.robot)
+        return env
+
+    monkeypatch.setattr(envs.lab, "LabEnv", recording)
+    arm = skill_eval.evaluate_skill(policy, (1, 7), 0.5, episodes=2, backend="mujoco", max_decisions=4,
                                     robot="panda")
-    assert arm[1]["episodes"] == 2 == hand[1]["episodes"]
+    assert robots == ["panda", "panda"] and arm[1]["episodes"] == 2 == arm[7]["episodes"]
     with pytest.raises(ValueError, match="robot"):
         skill_eval.evaluate_skill(policy, (1,), 0.5, episodes=2, backend="mujoco", max_decisions=4, robot="ur5")
     with pytest.raises(SystemExit):
