@@ -122,7 +122,8 @@ def test_mjx_physics_traces_its_products_in_true_float32(monkeypatch):
   ctrl = jnp.zeros(scene.model.nu)
 
   def precisions(physics):  # each dot_general's precision parameter ("" where unset)
-    state = physics.init(jnp.asarray(scene.model.qpos0, jnp.float32))
+    # Abstract start state: tracing needs only shapes, and an eager MJX init costs ~18 s.
+    state = jax.eval_shape(physics.init, jnp.asarray(scene.model.qpos0, jnp.float32))
     eqns = str(jax.make_jaxpr(physics.step)(state, ctrl))
     params = [m.group(1) for m in re.finditer(r"dot_general\[(.*?)\n\s*\]", eqns, re.S)]
     return [re.search(r"precision=\((\S+),", p).group(1) if "precision=" in p else "" for p in params]
