@@ -63,6 +63,9 @@ class TrainConfig:
     # For a narrow policy (std e^-2) after a BC start; 3e-5 against 3e-4 changed little
     # over 0.1 M CPU env steps (results/cpu-2026-12-12/bc_start_study.json.gz).
     actor_learning_rate: Optional[float] = None
+    # True: the PPO Adam rates (actor and critics) fall linearly to 0 over total_env_steps
+    # and stay there (CleanRL's anneal_lr), so a run's late checkpoints stop drifting.
+    anneal_learning_rate: bool = False
     max_grad_norm: float = 0.5
     gamma: float = 0.99
     gae_lambda: float = 0.95

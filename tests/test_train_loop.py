@@ -240,6 +240,31 @@ def test_actor_learning_rate_sets_the_actors_step_only():
     assert moved("critic_e") > 1e-5
 
 
+def test_annealed_rates_reach_zero_at_total_env_steps():
+  """anneal_learning_rate: the PPO rates fall linearly to 0 over total_env_steps (here one
+  iteration), so the first iteration moves the actor and critics and the next moves
+  neither (a rate of exactly 0 past the horizon)."""
+  from toy_env import toy_setup
+
+  env, demos = toy_setup()
+  config = small_config("skill1_mlp", hidden=(8,), bc_strength=0.0, anneal_learning_rate=True)
+  config = dataclasses.replace(config, total_env_steps=config.num_envs * config.unroll_length)
+  agent = actor_critic.build(config, env.observation_size, env.action_size, total_iterations=1)
+  trainer = make_trainer(config, env, agent, config.num_envs, use_demos=True)
+  step = jax.jit(trainer.iteration)
+  states = [jax.jit(trainer.init)(jax.random.PRNGKey(0))]
+  for _ in range(2):
+    states.append(step(states[-1], demos.as_jax())[0])
+  params = [jax.device_get(s.params) for s in states]
+
+  def moved(k, i):
+    return max(float(np.max(np.abs(a - b))) for a, b in zip(jax.tree.leaves(params[i + 1][k]), jax.tree.leaves(params[i][k])))
+
+  for k in ("actor", "log_std", "critic_e"):
+    assert moved(k, 0) > 1e-6, k
+    assert moved(k, 1) == 0.0, k
+
+
 @pytest.mark.parametrize("iterations", [100, 469])
 def test_kan_agents_refit_their_grids_ten_times_in_the_first_half(iterations):
     """A KAN (2)-(4) agent built for a run of `iterations` refits its grids

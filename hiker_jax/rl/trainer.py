@@ -20,6 +20,7 @@ Metrics are sums and means the Python loop aggregates; nothing here touches the 
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any, Optional
 
 import jax
@@ -84,10 +85,17 @@ class Trainer:
 
         cfg = self.config
         actor_rate = cfg.learning_rate if cfg.actor_learning_rate is None else cfg.actor_learning_rate
+        critic_rate = cfg.learning_rate
+        if cfg.anneal_learning_rate:
+            # one Adam step per minibatch of every epoch of every iteration up to total_env_steps
+            updates = (math.ceil(cfg.total_env_steps / self.steps_per_iteration)
+                       * cfg.num_epochs * cfg.num_minibatches)
+            actor_rate = optax.linear_schedule(actor_rate, 0.0, updates)
+            critic_rate = optax.linear_schedule(critic_rate, 0.0, updates)
         labels = {"actor": "actor", "log_std": "actor", "critic_e": "critic_e", "critic_i": "critic_i"}
         return optax.multi_transform(
-            {"actor": clipped_adam(actor_rate), "critic_e": clipped_adam(cfg.learning_rate),
-             "critic_i": clipped_adam(cfg.learning_rate)},
+            {"actor": clipped_adam(actor_rate), "critic_e": clipped_adam(critic_rate),
+             "critic_i": clipped_adam(critic_rate)},
             lambda params: {key: jax.tree.map(lambda _: labels[key], value) for key, value in params.items()},
         )
 
