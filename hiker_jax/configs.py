@@ -64,7 +64,7 @@ class TrainConfig:
     # over 0.1 M CPU env steps (results/cpu-2026-12-12/bc_start_study.json.gz).
     actor_learning_rate: Optional[float] = None
     # True: the PPO Adam rates (actor and critics) fall linearly to 0 over total_env_steps
-    # and stay there (CleanRL's anneal_lr), so a run's late checkpoints stop drifting.
+    # and stay there (CleanRL's anneal_lr); behaviour cloning keeps its own decay (bc_steps).
     anneal_learning_rate: bool = False
     max_grad_norm: float = 0.5
     gamma: float = 0.99
