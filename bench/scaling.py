@@ -76,7 +76,7 @@ def _setup(config, env, demos, num_envs: int, n_devices: int):
     total_env_steps, as the loop builds them), so the throughput and the time-to-success
     runs of one set-up share one compiled program."""
     config = dataclasses.replace(config, num_envs=num_envs)
-    total_iterations = math.ceil(config.total_env_steps / (num_envs * config.unroll_length))
+    total_iterations = configs.total_iterations(config, num_envs)
     configs.check_batch(config, num_envs, n_devices)
     mesh = parallel.make_mesh(jax.local_devices()[:n_devices])
     agent = actor_critic.build(config, env.observation_size, env.action_size, total_iterations=total_iterations)
@@ -117,7 +117,7 @@ def measure_time_to_success(config, env, demos, num_envs: int, n_devices: int, t
     """Train from scratch (the config's seed) until success_window/mean >= target, checked
     every log interval as the loop logs it; no checkpoints."""
     per_iteration = num_envs * config.unroll_length
-    total_iterations = math.ceil(config.total_env_steps / per_iteration)
+    total_iterations = configs.total_iterations(config, num_envs)
     config, mesh, trainer, init, iteration, demos_device = _setup(config, env, demos, num_envs, n_devices)
     started = time.perf_counter()
     state = init(jax.random.PRNGKey(config.seed))

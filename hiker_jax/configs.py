@@ -10,6 +10,7 @@ minibatches of its batch size 1024, 3 epochs.
 from __future__ import annotations
 
 import dataclasses
+import math
 import types
 import typing
 from typing import Optional
@@ -356,6 +357,13 @@ def validate(config: TrainConfig) -> None:
     for key in ("gamma", "gae_lambda"):
         if not 0.0 <= getattr(config, key) <= 1.0:
             raise ConfigError(f"{key}={getattr(config, key)} must be in [0, 1]")
+
+
+def total_iterations(config: TrainConfig, num_envs: Optional[int] = None) -> int:
+    """Training iterations that cover total_env_steps: ceil(total_env_steps / (num_envs x
+    unroll_length)), at least 1. num_envs: default config.num_envs (1 where unset)."""
+    num_envs = num_envs or config.num_envs or 1
+    return max(1, math.ceil(config.total_env_steps / (num_envs * config.unroll_length)))
 
 
 def check_batch(config: TrainConfig, num_envs: int, num_devices: int) -> None:

@@ -228,8 +228,7 @@ def load_policy(
     if network is not None and config.actor_network != network:
         raise PolicyLoadError(f"{path}: actor network {config.actor_network!r}, expected {network!r}")
 
-    total_iterations = max(1, math.ceil(config.total_env_steps / max(1, (config.num_envs or 1) * config.unroll_length)))
-    agent = actor_critic.build(config, obs_size, act_size, total_iterations)
+    agent = actor_critic.build(config, obs_size, act_size, configs.total_iterations(config))
     variables = jax.eval_shape(agent.actor.module.init, jax.random.PRNGKey(0), jnp.zeros((1, obs_size)))
     variables = dict(variables)
     expected_params = _shapes(variables.pop("params"))

@@ -182,9 +182,8 @@ def init_learned_from(source_dir: str, fresh: TrainState, make_env=make_lab_env)
         return init_actor_from_policy(source_dir, fresh)
     source = load_config(source_dir)
     env = make_env(source)
-    per_iteration = source.num_envs * source.unroll_length
     agent = actor_critic.build(source, env.observation_size, env.action_size,
-                               math.ceil(source.total_env_steps / per_iteration))
+                               configs.total_iterations(source))
     uses_demos = source.bc_strength > 0 or source.gail_strength > 0
     trainer = make_trainer(source, env, agent, source.num_envs, use_demos=uses_demos)
     device = jax.sharding.SingleDeviceSharding(jax.devices()[0])
@@ -307,7 +306,7 @@ def train(
     mesh = parallel.make_mesh()
     configs.check_batch(config, config.num_envs, mesh.size)
     per_iteration = config.num_envs * config.unroll_length
-    total_iterations = math.ceil(config.total_env_steps / per_iteration)
+    total_iterations = configs.total_iterations(config)
     if agent is None:
         agent = actor_critic.build(config, env.observation_size, env.action_size, total_iterations)
 

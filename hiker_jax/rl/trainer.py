@@ -20,7 +20,6 @@ Metrics are sums and means the Python loop aggregates; nothing here touches the 
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Any, Optional
 
 import jax
@@ -88,7 +87,7 @@ class Trainer:
         critic_rate = cfg.learning_rate
         if cfg.anneal_learning_rate:
             # one Adam step per minibatch of every epoch of every iteration up to total_env_steps
-            updates = (math.ceil(cfg.total_env_steps / self.steps_per_iteration)
+            updates = (configs.total_iterations(cfg, self.num_envs)
                        * cfg.num_epochs * cfg.num_minibatches)
             actor_rate = optax.linear_schedule(actor_rate, 0.0, updates)
             critic_rate = optax.linear_schedule(critic_rate, 0.0, updates)
