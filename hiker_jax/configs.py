@@ -37,6 +37,9 @@ class TrainConfig:
     # (python -m envs.lab.start_bank); this share of episodes starts from it. "" = placed only.
     start_bank: str = ""
     played_start_fraction: float = 0.5
+    # Skill episodes: this share of placed starts draws home apart from the hand and closes
+    # the fingers in half of them, as a chain's handover does (envs/lab/env.py, LabEnv).
+    apart_start_fraction: float = 0.0
     init_from: str = ""  # fine-tuning: a run dir (its latest checkpoint's learned parts) or an exported policy (its actor)
     demos: str = DEFAULT_DEMOS["skill1"]
     # --- hierarchy (planner configs only; see hiker_jax/hierarchy.py) -------------------
@@ -330,6 +333,10 @@ def validate(config: TrainConfig) -> None:
         raise ConfigError("start_bank is for skill runs; a planner's long-horizon episodes play their own starts")
     if not 0.0 <= config.played_start_fraction <= 1.0:
         raise ConfigError(f"played_start_fraction={config.played_start_fraction} must lie in [0, 1]")
+    if not 0.0 <= config.apart_start_fraction <= 1.0:
+        raise ConfigError(f"apart_start_fraction={config.apart_start_fraction} must lie in [0, 1]")
+    if config.apart_start_fraction > 0 and config.is_planner:
+        raise ConfigError("apart_start_fraction is for skill runs; a planner's long-horizon episodes start at home")
     positive = ("cpu_num_envs", "unroll_length", "num_minibatches", "num_epochs",
                 "total_env_steps", "log_every_iterations", "checkpoint_every_iterations",
                 "keep_checkpoints")

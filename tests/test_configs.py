@@ -114,6 +114,7 @@ def test_bad_input_raises_one_line_config_error(fn, arg, expected):
     ({"backend": "gpu"}, "valid: auto, mjx, mujoco"),
     ({"unroll_length": 0}, "must be a positive integer"),
     ({"played_start_fraction": 1.5}, "must lie in [0, 1]"),
+    ({"apart_start_fraction": -0.1}, "must lie in [0, 1]"),
 ])
 def test_bad_values_are_rejected(overrides, expected):
     with pytest.raises(configs.ConfigError, match=None) as e:
@@ -126,6 +127,8 @@ def test_start_bank_is_for_skill_runs_and_a_missing_one_names_the_command(tmp_pa
 
     with pytest.raises(configs.ConfigError, match="start_bank is for skill runs"):
         configs.with_overrides(configs.get("planner"), {"start_bank": "bank.npz"})
+    with pytest.raises(configs.ConfigError, match="apart_start_fraction is for skill runs"):
+        configs.with_overrides(configs.get("planner"), {"apart_start_fraction": 0.5})
     missing = str(tmp_path / "bank.npz")
     config = configs.with_overrides(configs.get("skill2"), {"start_bank": missing, "backend": "mujoco"})
     with pytest.raises(FileNotFoundError, match="python -m envs.lab.start_bank"):

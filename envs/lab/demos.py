@@ -11,7 +11,9 @@ compressed .npz (no pickle):
 With --start-bank (skill demos) a share (--played-fraction, default 1) of the episodes
 starts from scenes a long-horizon chain played (envs/lab/start_bank.py) instead of placed
 ones: the expert's answer to the states a hierarchy hands over (manipulation 1 has no
-played start and keeps placed ones).
+played start and keeps placed ones). With --apart-fraction (skill demos) that share of the
+placed starts has its home drawn apart from the hand, fingers closed in half of them
+(LabEnv(apart_start_fraction=...)).
 
 `--episodes` counts successful episodes per subtask (per case with --cases). An episode
 that fails is dropped and replaced by one from a fresh key; keys are derived from --seed,
@@ -175,7 +177,8 @@ def _scene_hash() -> str:
 def record(subtasks: Optional[Sequence[int]] = None, cases: Optional[Sequence[int]] = None,
            episodes: int = 20, noise_cm: float = 0.5, seed: int = 0, backend: str = "mujoco",
            obs_dtype: str = "float16", max_rounds: int = 10, nthread: Optional[int] = None,
-           command: str = "", start_bank: Optional[str] = None, played_start_fraction: float = 1.0) -> dict:
+           command: str = "", start_bank: Optional[str] = None, played_start_fraction: float = 1.0,
+           apart_start_fraction: float = 0.0) -> dict:
   """Runs the expert until `episodes` successes per subtask (or case); returns the arrays
   and metadata that `save` writes. Deterministic in (arguments, code, library versions)."""
   import jax
@@ -196,13 +199,16 @@ def record(subtasks: Optional[Sequence[int]] = None, cases: Optional[Sequence[in
   kind = "subtasks" if cases is None else "cases"
   if start_bank is not None and kind == "cases":
     raise ValueError("start_bank= is for skill demos (subtasks=); long-horizon episodes play their own starts")
+  if apart_start_fraction > 0 and kind == "cases":
+    raise ValueError("apart_start_fraction= is for skill demos (subtasks=); long-horizon episodes start at home")
   bank = None if start_bank is None else StartBank.load(start_bank)
   groups = tuple(int(g) for g in (subtasks if cases is None else cases))
   rows = {k: [] for k in ("obs", "actions", "subtask", "manip", "episode_start")}
   episode_group, attempts = [], {}
   for g in groups:
     env = (LabEnv(subtasks=(g,), noise_cm=noise_cm, backend=backend, nthread=nthread, start_bank=bank,
-                  played_start_fraction=played_start_fraction) if kind == "subtasks"
+                  played_start_fraction=played_start_fraction, apart_start_fraction=apart_start_fraction)
+           if kind == "subtasks"
            else LabEnv(case=g, noise_cm=noise_cm, backend=backend, nthread=nthread))
     run = make_rollout(env, scripted_policy(env), record=True)
     kept, tried = 0, 0
@@ -248,6 +254,8 @@ def record(subtasks: Optional[Sequence[int]] = None, cases: Optional[Sequence[in
   )
   if bank is not None:
     meta.update(start_bank=start_bank, played_start_fraction=played_start_fraction)
+  if apart_start_fraction > 0:
+    meta.update(apart_start_fraction=apart_start_fraction)
   arrays["meta_json"] = np.array(json.dumps(meta, sort_keys=True))
   return arrays
 
@@ -281,12 +289,18 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
   ap.add_argument("--nthread", type=int, default=None, help="C MuJoCo threads (default: all cores)")
   ap.add_argument("--start-bank", default=None, help="skill demos: start from this bank's played scenes")
   ap.add_argument("--played-fraction", type=float, default=1.0, help="share of episodes started from the bank")
+  ap.add_argument("--apart-fraction", type=float, default=0.0,
+                  help="skill demos: share of placed starts with home drawn apart from the hand")
   ap.add_argument("--out", required=True, help="output .npz path")
   args = ap.parse_args(argv)
   if args.start_bank is not None and args.cases:
     ap.error("--start-bank is for skill demos (--subtasks); long-horizon episodes play their own starts")
   if not 0.0 <= args.played_fraction <= 1.0:
     ap.error(f"--played-fraction {args.played_fraction}: give a share in [0, 1]")
+  if not 0.0 <= args.apart_fraction <= 1.0:
+    ap.error(f"--apart-fraction {args.apart_fraction}: give a share in [0, 1]")
+  if args.apart_fraction > 0 and args.cases:
+    ap.error("--apart-fraction is for skill demos (--subtasks); long-horizon episodes start at home")
   from envs.lab.tasks import SUBTASKS
 
   for name, vals in (("subtasks", args.subtasks), ("cases", args.cases)):
@@ -300,7 +314,8 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
   try:
     arrays = record(subtasks=args.subtasks, cases=args.cases, episodes=args.episodes, noise_cm=args.noise,
                     seed=args.seed, backend=args.backend, obs_dtype=args.obs_dtype, nthread=args.nthread,
-                    command=command, start_bank=args.start_bank, played_start_fraction=args.played_fraction)
+                    command=command, start_bank=args.start_bank, played_start_fraction=args.played_fraction,
+                    apart_start_fraction=args.apart_fraction)
   except StartBankError as e:
     ap.error(str(e))
   save(args.out, arrays)

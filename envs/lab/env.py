@@ -62,7 +62,7 @@ from envs.lab import observation, tasks
 from envs.lab.config import ROBOTS, LabControl, LabThresholds, LabTiming
 from envs.lab.physics import BACKENDS, PhysicsState, make_physics
 from envs.lab.scene import load_scene
-from envs.lab.starts import build_qpos
+from envs.lab.starts import build_qpos, draw_hand_offset
 
 DEFAULT_SUBTASKS = (1, 3, 5, 7)  # skill model 1's chain (HIKER's dual chain)
 SUCCESS_BONUS = 1000.0
@@ -99,7 +99,14 @@ class LabEnv(Env):
   subtasks (skill episodes) or cases (long horizon; case = cases[0] when it is one case,
   else None), noise_cm (the default level), long_horizon, robot ("hand" or "panda"),
   start_bank (start_bank.StartBank or None: skill episodes start from its played scenes
-  with probability played_start_fraction, else from placed ones).
+  with probability played_start_fraction, else from placed ones), apart_start_fraction
+  (the share of placed skill starts whose home is drawn apart from the hand, see below).
+
+  Apart starts: in the chain a manipulation begins with the hand where the previous one
+  ended, up to a metre from the home it must return to, and sometimes with the fingers
+  closed; a placed start has the hand at home, fingers open. With apart_start_fraction > 0
+  that share of placed skill starts draws home on its own (the same jitter box as the
+  hand, independently), and closes the fingers (commanded and physical) in half of them.
   """
 
   def __init__(
@@ -116,6 +123,7 @@ class LabEnv(Env):
       robot: str = "hand",
       start_bank=None,
       played_start_fraction: float = 0.5,
+      apart_start_fraction: float = 0.0,
   ):
     if robot not in ROBOTS:
       raise ValueError(f"unknown robot {robot!r}; valid robots: {', '.join(ROBOTS)}")
@@ -154,6 +162,11 @@ class LabEnv(Env):
         raise ValueError("start_bank is for skill episodes (subtasks=); long-horizon episodes play their starts")
       if not 0.0 <= played_start_fraction <= 1.0:
         raise ValueError(f"played_start_fraction must lie in [0, 1], got {played_start_fraction!r}")
+    if not (isinstance(apart_start_fraction, (int, float)) and 0.0 <= apart_start_fraction <= 1.0):
+      raise ValueError(f"apart_start_fraction must lie in [0, 1], got {apart_start_fraction!r}")
+    if apart_start_fraction > 0 and cases is not None:
+      raise ValueError("apart_start_fraction is for skill episodes (subtasks=); long-horizon episodes start at home")
+    self.apart_start_fraction = float(apart_start_fraction)
     self.start_bank = start_bank  # start_bank.StartBank of played starts, or None
     self.played_start_fraction = float(played_start_fraction)
     self.subtasks = subtasks
@@ -230,7 +243,15 @@ class LabEnv(Env):
     else:
       subtask = jax.random.choice(k_sub, jnp.asarray(self.subtasks, jnp.int32))
       spec = jnp.asarray(cases_mod.SUBTASK_STARTS)[subtask - 1]
-    qpos = build_qpos(self.scene, self.thresholds, spec, k_scene)
+    qpos, hand_offset = build_qpos(self.scene, self.thresholds, spec, k_scene)
+    home_shift, closed0 = jnp.zeros(3), jnp.float32(0.0)
+    if self.apart_start_fraction > 0:  # (skill episodes only: the constructor checks)
+      k_apart, k_home, k_fingers = jax.random.split(jax.random.fold_in(k_scene, 2), 3)
+      apart = jax.random.uniform(k_apart) < self.apart_start_fraction
+      home_shift = jnp.where(apart, draw_hand_offset(k_home) - hand_offset, 0.0)
+      closed0 = (apart & (jax.random.uniform(k_fingers) < 0.5)).astype(jnp.float32)
+      fingers = self.scene.finger_travel * (1.0 - closed0)
+      qpos = qpos.at[self.scene.q_fingers : self.scene.q_fingers + 2].set(fingers)
     if self.start_bank is not None:  # (skill episodes only: the constructor checks)
       # a share of the episodes starts from a scene the chain played (start_bank.py)
       k_pick, k_use = jax.random.split(jax.random.fold_in(k_scene, 1))
@@ -240,13 +261,16 @@ class LabEnv(Env):
     phys = self.physics.init(qpos)
     f = tasks.facts(self.scene, self.thresholds, phys.view)
     # "home" of S: where the hand starts, or for a played start the chain's own start
-    start = f.grip if self.start_bank is None else jnp.where(played, bank_home, f.grip)
+    placed_home = f.grip + home_shift  # the hand's start, or for an apart start its own draw
+    start = placed_home if self.start_bank is None else jnp.where(played, bank_home, placed_home)
+    if self.start_bank is not None:
+      closed0 = jnp.where(played, 0.0, closed0)
     target = tasks.approach_target(self.scene, f, subtask)
     obj, goal, _ = tasks.object_and_goal(self.scene, f, subtask)
     ep = EpisodeState(
         subtask=subtask,
         steps=jnp.int32(0),
-        closed=jnp.float32(0.0),
+        closed=closed0,
         start=start,
         approach_d0=jnp.linalg.norm(target - f.grip),
         object_d0=jnp.linalg.norm(goal - obj),

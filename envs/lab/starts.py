@@ -19,8 +19,14 @@ GRIPPER_JITTER = (0.3, 0.3, 0.2)  # m, half-widths in x, y, z
 
 
 
-def build_qpos(scene: Scene, th: LabThresholds, spec: jax.Array, key: jax.Array) -> jax.Array:
-  """spec (9,) row of cases.SUBTASK_STARTS / CASE_STARTS -> qpos (nq,) float32."""
+def draw_hand_offset(key: jax.Array) -> jax.Array:
+  """(3,) a gripper start relative to home: U(-1, 1) x GRIPPER_JITTER per axis, in m."""
+  return jax.random.uniform(key, (3,), minval=-1.0, maxval=1.0) * jnp.asarray(GRIPPER_JITTER)
+
+
+def build_qpos(scene: Scene, th: LabThresholds, spec: jax.Array, key: jax.Array) -> tuple[jax.Array, jax.Array]:
+  """spec (9,) row of cases.SUBTASK_STARTS / CASE_STARTS -> (qpos (nq,) float32, the
+  gripper's start offset from home (3,) m, as draw_hand_offset drew it)."""
   k_drawer, k_door, k_push, k_hand = jax.random.split(key, 4)
   u = lambda k, lo, hi: lo + (hi - lo) * jax.random.uniform(k)
   drawer_q = u(k_drawer, spec[0], spec[1]) * th.drawer_travel
@@ -53,7 +59,7 @@ def build_qpos(scene: Scene, th: LabThresholds, spec: jax.Array, key: jax.Array)
       drawer + jnp.asarray(scene.cover_rest_local) + cz,
   )
 
-  hand = jax.random.uniform(k_hand, (3,), minval=-1.0, maxval=1.0) * jnp.asarray(GRIPPER_JITTER)
+  hand = draw_hand_offset(k_hand)
   q = jnp.asarray(scene.qpos0)
   q = q.at[scene.q_drawer].set(drawer_q).at[scene.q_door].set(door_q).at[scene.q_button].set(0.0)
   q = q.at[scene.q_vial : scene.q_vial + 7].set(jnp.concatenate([vial, unit_quat]))
@@ -64,4 +70,4 @@ def build_qpos(scene: Scene, th: LabThresholds, spec: jax.Array, key: jax.Array)
   else:
     q = q.at[scene.q_hand : scene.q_hand + 3].set(hand)
   q = q.at[scene.q_fingers : scene.q_fingers + 2].set(scene.finger_travel)
-  return q.astype(jnp.float32)
+  return q.astype(jnp.float32), hand

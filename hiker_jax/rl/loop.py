@@ -75,7 +75,8 @@ def make_lab_env(config: configs.TrainConfig):
         except StartBankError as e:
             raise FileNotFoundError(str(e)) from None
     return LabEnv(subtasks=tuple(config.subtasks), noise_cm=config.noise_cm, backend=config.backend,
-                  robot=config.robot, start_bank=bank, played_start_fraction=config.played_start_fraction)
+                  robot=config.robot, start_bank=bank, played_start_fraction=config.played_start_fraction,
+                  apart_start_fraction=config.apart_start_fraction)
 
 
 def load_lab_demos(config: configs.TrainConfig) -> Demonstrations:
