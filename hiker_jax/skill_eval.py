@@ -10,6 +10,8 @@ bench/experts.py for the same seed and noise, so a skill meets the expert's epis
     python -m hiker_jax.skill_eval --policy runs/skill1_seed0 --start-bank runs/starts/expert.npz
     python -m hiker_jax.skill_eval --policy runs/skill1_panda --robot panda --episodes 100
 
+--apart-starts: every episode starts from a placed scene with home drawn apart from the hand
+(fingers closed in half of them; LabEnv(apart_start_fraction=1.0)), as a chain's handover.
 --start-bank: every episode starts from a played scene of that bank (envs/lab/start_bank.py:
 what the long-horizon chain leaves), not a placed one; manipulation 1 has none and is left out.
 Success is the skill episode's: the objective met and then the hand back within 10 cm of the
@@ -45,17 +47,20 @@ class MeanActor:
 
 def evaluate_skill(policy, subtasks: Sequence[int], noise_cm: float, episodes: int, backend: str,
                    seed: int = 0, max_decisions: Optional[int] = None, start_bank=None,
-                   robot: str = "hand") -> dict:
+                   robot: str = "hand", apart_starts: bool = False) -> dict:
     """{subtask: {"episodes", "success", "objective", "mean_decisions"}} plus "_wall_s" and
     "_compile_s". objective: the share of episodes that met the manipulation's objective,
     returned to the start or not (success also needs the return).
     start_bank: a start_bank.StartBank every episode starts from (None: placed starts).
+    apart_starts: placed starts with home drawn apart from the hand (LabEnv apart_start_fraction=1).
     robot: "hand" (the floating hand) or "panda" (the same hand on the Franka arm)."""
     from envs.lab import LabEnv
     from envs.lab.experts_rollout import rollout_cells
 
     subtasks = tuple(int(s) for s in subtasks)
     played = dict(start_bank=start_bank, played_start_fraction=1.0) if start_bank is not None else {}
+    if apart_starts:
+        played["apart_start_fraction"] = 1.0
     envs = [LabEnv(subtasks=(s,), noise_cm=noise_cm, backend=backend, robot=robot, **played) for s in subtasks]
     key = jax.random.fold_in(jax.random.PRNGKey(seed), int(noise_cm * 100))
     r = rollout_cells(envs, MeanActor(policy), episodes, key, steps=max_decisions)
@@ -81,6 +86,8 @@ def main(argv=None) -> int:
                    help="a run directory's iteration to evaluate (default: its latest)")
     p.add_argument("--start-bank", default=None, metavar="FILE",
                    help="start every episode from this bank's played scenes (python -m envs.lab.start_bank)")
+    p.add_argument("--apart-starts", action="store_true",
+                   help="placed starts with home drawn apart from the hand, fingers closed in half")
     p.add_argument("--robot", choices=ROBOTS, default="hand",
                    help="the floating hand, or the same hand on the Franka Panda arm")
     args = p.parse_args(argv)
@@ -96,6 +103,8 @@ def main(argv=None) -> int:
     if any(s < 1 or s > 7 for s in subtasks):
         p.error(f"--subtasks must be in 1..7, got {list(subtasks)}")
     bank = None
+    if args.start_bank and args.apart_starts:
+        p.error("give --start-bank or --apart-starts, not both")
     if args.start_bank:
         from envs.lab.start_bank import StartBank, StartBankError
 
@@ -111,13 +120,14 @@ def main(argv=None) -> int:
             p.error(f"{args.start_bank} has no played starts of the manipulations asked for")
     backend = args.backend if args.backend != "auto" else ("mjx" if jax.default_backend() != "cpu" else "mujoco")
     results = {}
-    starts = f"played starts from {args.start_bank}" if bank is not None else "placed starts"
+    starts = (f"played starts from {args.start_bank}" if bank is not None
+              else "placed starts, home apart" if args.apart_starts else "placed starts")
     print(f"{policy.config.name} ({args.policy}), deterministic, {args.episodes} episodes per cell, {starts}, "
           f"robot {args.robot}, backend {backend} on {jax.devices()[0].device_kind}")
     print("noise_cm " + " ".join(f"{s:>8d}" for s in subtasks) + "   wall_s")
     for noise in args.noise:
         cells = evaluate_skill(policy, subtasks, noise, args.episodes, backend, args.seed, start_bank=bank,
-                              robot=args.robot)
+                              robot=args.robot, apart_starts=args.apart_starts)
         results[str(noise)] = {str(k): v for k, v in cells.items()}
         print(f"{noise:8.1f} " + " ".join(f"{100 * cells[s]['success']:7.1f}%" for s in subtasks)
               + f"   {cells['_wall_s']:.1f}", flush=True)
@@ -126,7 +136,7 @@ def main(argv=None) -> int:
         with open(args.json, "w") as f:
             json.dump(dict(policy=args.policy, config=policy.config.name, episodes=args.episodes,
                            backend=backend, device=jax.devices()[0].device_kind, seed=args.seed,
-                           start_bank=args.start_bank, robot=args.robot,
+                           start_bank=args.start_bank, apart_starts=args.apart_starts, robot=args.robot,
                            step=policy.step, results=results), f, indent=2)
     return 0
 

@@ -77,3 +77,23 @@ def test_the_arm_is_the_robot_of_every_episode_and_a_bad_robot_errors(policy, mo
         skill_eval.evaluate_skill(policy, (1,), 0.5, episodes=2, backend="mujoco", max_decisions=4, robot="ur5")
     with pytest.raises(SystemExit):
         skill_eval.main(["--policy", "hiker_jax/checkpoints/hiker/skill1", "--robot", "ur5"])
+
+
+def test_apart_starts_build_every_env_with_home_apart_and_exclude_a_bank(policy, monkeypatch, tmp_path):
+    import envs.lab
+
+    fractions = []
+    real = envs.lab.LabEnv
+
+    def recording(*args, **kwargs):
+        env = real(*args, **kwargs)
+        fractions.append(env.apart_start_fraction)
+        return env
+
+    monkeypatch.setattr(envs.lab, "LabEnv", recording)
+    cells = skill_eval.evaluate_skill(policy, (1, 7), 0.5, episodes=2, backend="mujoco", max_decisions=4,
+                                      apart_starts=True)
+    assert fractions == [1.0, 1.0] and cells[1]["episodes"] == 2
+    with pytest.raises(SystemExit):
+        skill_eval.main(["--policy", "hiker_jax/checkpoints/hiker/skill1", "--apart-starts",
+                         "--start-bank", str(tmp_path / "bank.npz")])
