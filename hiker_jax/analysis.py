@@ -11,6 +11,9 @@
   `collect_skill_states` rolls the skill out (its mean, as the planner runs it) and keeps
   the states S it met, per manipulation; `first_hidden` applies a network's first hidden
   layer; `tsne` maps them to 2-D (scikit-learn).
+- Skill episodes' ends: `skill_episode_ends` rolls a skill out and sorts its episodes by how
+  they ended (success; objective met but undone before the hand was back; met, never back;
+  never met).
 - DyKAN internals: `dykan_layers`, `dyt_ranges`, `edge_functions`, `low_rank`.
 """
 from __future__ import annotations
@@ -388,6 +391,65 @@ def first_states(policy, subtask: int, episodes: int, start_bank=None, noise_cm:
     env = LabEnv(subtasks=(int(subtask),), noise_cm=noise_cm, backend=backend, **played)
     state = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(seed), episodes))
     return np.asarray(normalize.normalize(policy.obs_stats, state.obs, policy.config.normalize_observations))
+
+
+ENDINGS = ("success", "met, undone before back", "met, never back", "never met")
+
+
+def skill_episode_ends(policy, subtask: int, episodes: int, noise_cm: float = 0.5, seed: int = 0,
+                       backend: str = "mujoco", apart_starts: bool = False) -> dict:
+    """Deterministic skill episodes of one manipulation (the policy's mean), sorted by how they ended. A skill episode
+    succeeds when its objective holds while the hand is within the return radius of its
+    start; this tells a failure that met the objective and lost it again before the hand was
+    back ("undone": e.g. a rack set on its pad and dragged off it) from one that met it and
+    never got back, and from one that never met it.
+    Returns {"counts": {ending: n} over ENDINGS, "ending": (episodes,) str,
+    "object_to_goal_end_m": (episodes,) true object-to-goal distance at the episode's end
+    (manipulations with an object: 2, 4, 5, 6; NaN otherwise), "length": (episodes,)}."""
+    import jax
+    import jax.numpy as jnp
+
+    from envs.lab import LabEnv, tasks
+
+    env = LabEnv(subtasks=(int(subtask),), noise_cm=noise_cm, backend=backend,
+                 apart_start_fraction=1.0 if apart_starts else 0.0)
+    th, scene = env.thresholds, env.scene
+    keys = jax.random.split(jax.random.fold_in(jax.random.PRNGKey(seed), int(noise_cm * 100)), episodes)
+
+    def truth(state):
+        f = tasks.facts(scene, th, state.pipeline_state.physics.view)
+        met = tasks.objectives(tasks.predicates(scene, th, f), state.pipeline_state.episode.activated)[subtask - 1]
+        home = jnp.linalg.norm(f.grip - state.pipeline_state.episode.start) <= th.return_radius
+        obj, goal, _ = tasks.object_and_goal(scene, f, jnp.int32(subtask))
+        return met, home, jnp.linalg.norm(goal - obj)
+
+    def run(key):
+        state = env.reset(key)
+
+        def body(carry, _):
+            state, done, met_once, back_after, success, length, gap = carry
+            nxt = env.step(state, jnp.clip(policy.mean(state.obs), -1.0, 1.0))
+            met, home, d = truth(nxt)
+            live = ~done
+            met_once_n = met_once | (live & met)
+            back_after = back_after | (live & met_once_n & home)
+            success = success | (live & (nxt.metrics["success"] > 0))
+            gap = jnp.where(live, d, gap)
+            length = length + live.astype(jnp.int32)
+            state = jax.tree.map(lambda a, b: jnp.where(done, a, b), state, nxt)
+            return (state, done | (nxt.done > 0), met_once_n, back_after, success, length, gap), None
+
+        f = jnp.bool_(False)
+        carry = (state, f, f, f, f, jnp.int32(0), jnp.float32(0.0))
+        (_, _, met_once, back_after, success, length, gap), _ = jax.lax.scan(body, carry, None, env.max_steps)
+        code = jnp.where(success, 0, jnp.where(met_once & back_after, 1, jnp.where(met_once, 2, 3)))
+        return code, gap, length
+
+    code, gap, length = jax.device_get(jax.jit(jax.vmap(run))(keys))
+    ending = np.asarray(ENDINGS)[code]
+    gap = np.where(np.isin(int(subtask), (2, 4, 5, 6)), gap, np.nan).astype(np.float32)
+    return dict(counts={e: int(np.sum(ending == e)) for e in ENDINGS}, ending=ending,
+                object_to_goal_end_m=gap, length=np.asarray(length))
 
 
 def _skill_eval(data: dict) -> tuple[dict, dict[str, dict[int, float]]]:

@@ -97,3 +97,26 @@ def test_apart_starts_build_every_env_with_home_apart_and_exclude_a_bank(policy,
     with pytest.raises(SystemExit):
         skill_eval.main(["--policy", "hiker_jax/checkpoints/hiker/skill1", "--apart-starts",
                          "--start-bank", str(tmp_path / "bank.npz")])
+
+
+def test_episode_ends_sort_every_episode_and_an_idle_hand_never_meets_the_objective():
+    """analysis.skill_episode_ends: a hand that never moves leaves the rack where it was
+    placed, so each Pick & Place episode is "never met", with the rack still at its start's
+    distance from the pad; manipulation 7 has no object, hence no distance."""
+    import numpy as np
+
+    from envs.lab import LabEnv, tasks
+    from hiker_jax import analysis
+
+    class Idle:
+        def mean(self, obs):
+            return jax.numpy.zeros(4)
+
+    ends = analysis.skill_episode_ends(Idle(), 4, episodes=2, seed=3)
+    assert ends["counts"] == {"success": 0, "met, undone before back": 0, "met, never back": 0, "never met": 2}
+    assert list(ends["length"]) == [LabEnv(subtasks=(4,), backend="mujoco").max_steps] * 2
+    env = LabEnv(subtasks=(4,), backend="mujoco")
+    f = env.facts(env.reset(jax.random.PRNGKey(0)))
+    start_gap = float(np.linalg.norm(np.asarray(tasks.rack_pad_goal(env.scene)) - np.asarray(f.rack_handle)))
+    np.testing.assert_allclose(ends["object_to_goal_end_m"], start_gap, atol=2e-3)
+    assert np.all(np.isnan(analysis.skill_episode_ends(Idle(), 7, episodes=1)["object_to_goal_end_m"]))
