@@ -1,5 +1,5 @@
-"""Apart starts (LabEnv(apart_start_fraction=...)): placed skill starts whose home is drawn
-apart from the hand, some with the fingers closed, as a chain's handover leaves them."""
+"""LabEnv(apart_start_fraction=...): placed skill starts with home drawn apart from the
+hand, some with the fingers closed."""
 import jax
 import numpy as np
 import pytest
@@ -35,8 +35,7 @@ def test_only_home_and_fingers_move_and_home_is_a_draw_of_its_own():
     np.testing.assert_allclose(q_apart[:, fingers], np.repeat(env.scene.finger_travel * (1 - closed)[:, None], 2, 1), atol=1e-7)
     np.testing.assert_array_equal(np.asarray(placed.pipeline_state.episode.closed), 0.0)
 
-    # home: the placed start's home is where the hand starts; an apart home lies elsewhere,
-    # in the same jitter box around the placed home point
+    # an apart home is its own draw in the jitter box around the placed home point
     home_placed = np.asarray(placed.pipeline_state.episode.start)
     home_apart = np.asarray(apart.pipeline_state.episode.start)
     hand_offset = q_placed[:, env.scene.q_hand:env.scene.q_hand + 3]
@@ -45,7 +44,7 @@ def test_only_home_and_fingers_move_and_home_is_a_draw_of_its_own():
     offset = home_apart - home_point
     assert np.all(np.abs(offset) <= np.asarray(GRIPPER_JITTER) + 1e-6)
     assert np.min(np.linalg.norm(home_apart - home_placed, axis=1)) > 1e-3
-    # S shows the new home: its "home" entries differ from the placed start's
+    # S shows the new home
     assert not np.allclose(np.asarray(apart.obs), np.asarray(placed.obs))
 
 

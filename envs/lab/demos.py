@@ -11,9 +11,7 @@ compressed .npz (no pickle):
 With --start-bank (skill demos) a share (--played-fraction, default 1) of the episodes
 starts from scenes a long-horizon chain played (envs/lab/start_bank.py) instead of placed
 ones: the expert's answer to the states a hierarchy hands over (manipulation 1 has no
-played start and keeps placed ones). With --apart-fraction (skill demos) that share of the
-placed starts has its home drawn apart from the hand, fingers closed in half of them
-(LabEnv(apart_start_fraction=...)).
+played start and keeps placed ones). --apart-fraction: LabEnv(apart_start_fraction=...).
 
 `--episodes` counts successful episodes per subtask (per case with --cases). An episode
 that fails is dropped and replaced by one from a fresh key; keys are derived from --seed,
@@ -200,7 +198,7 @@ def record(subtasks: Optional[Sequence[int]] = None, cases: Optional[Sequence[in
   if start_bank is not None and kind == "cases":
     raise ValueError("start_bank= is for skill demos (subtasks=); long-horizon episodes play their own starts")
   if apart_start_fraction > 0 and kind == "cases":
-    raise ValueError("apart_start_fraction= is for skill demos (subtasks=); long-horizon episodes start at home")
+    raise ValueError("apart_start_fraction= is for skill demos (subtasks=)")
   bank = None if start_bank is None else StartBank.load(start_bank)
   groups = tuple(int(g) for g in (subtasks if cases is None else cases))
   rows = {k: [] for k in ("obs", "actions", "subtask", "manip", "episode_start")}
@@ -300,7 +298,7 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
   if not 0.0 <= args.apart_fraction <= 1.0:
     ap.error(f"--apart-fraction {args.apart_fraction}: give a share in [0, 1]")
   if args.apart_fraction > 0 and args.cases:
-    ap.error("--apart-fraction is for skill demos (--subtasks); long-horizon episodes start at home")
+    ap.error("--apart-fraction is for skill demos (--subtasks)")
   from envs.lab.tasks import SUBTASKS
 
   for name, vals in (("subtasks", args.subtasks), ("cases", args.cases)):

@@ -100,13 +100,8 @@ class LabEnv(Env):
   else None), noise_cm (the default level), long_horizon, robot ("hand" or "panda"),
   start_bank (start_bank.StartBank or None: skill episodes start from its played scenes
   with probability played_start_fraction, else from placed ones), apart_start_fraction
-  (the share of placed skill starts whose home is drawn apart from the hand, see below).
-
-  Apart starts: in the chain a manipulation begins with the hand where the previous one
-  ended, up to a metre from the home it must return to, and sometimes with the fingers
-  closed; a placed start has the hand at home, fingers open. With apart_start_fraction > 0
-  that share of placed skill starts draws home on its own (the same jitter box as the
-  hand, independently), and closes the fingers (commanded and physical) in half of them.
+  (this share of placed skill starts draws home apart from the hand, in the same jitter
+  box, and closes the fingers in half of them, as a chain hands over).
   """
 
   def __init__(
@@ -165,7 +160,7 @@ class LabEnv(Env):
     if not (isinstance(apart_start_fraction, (int, float)) and 0.0 <= apart_start_fraction <= 1.0):
       raise ValueError(f"apart_start_fraction must lie in [0, 1], got {apart_start_fraction!r}")
     if apart_start_fraction > 0 and cases is not None:
-      raise ValueError("apart_start_fraction is for skill episodes (subtasks=); long-horizon episodes start at home")
+      raise ValueError("apart_start_fraction is for skill episodes (subtasks=), not cases")
     self.apart_start_fraction = float(apart_start_fraction)
     self.start_bank = start_bank  # start_bank.StartBank of played starts, or None
     self.played_start_fraction = float(played_start_fraction)
