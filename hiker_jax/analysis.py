@@ -398,11 +398,11 @@ ENDINGS = ("success", "met, undone before back", "met, never back", "never met")
 
 def skill_episode_ends(policy, subtask: int, episodes: int, noise_cm: float = 0.5, seed: int = 0,
                        backend: str = "mujoco", apart_starts: bool = False) -> dict:
-    """Deterministic skill episodes of one manipulation (the policy's mean), sorted by how they ended. A skill episode
-    succeeds when its objective holds while the hand is within the return radius of its
-    start; this tells a failure that met the objective and lost it again before the hand was
-    back ("undone": e.g. a rack set on its pad and dragged off it) from one that met it and
-    never got back, and from one that never met it.
+    """Deterministic skill episodes of one manipulation (the policy's mean), sorted by how
+    they ended. A skill episode succeeds when its objective holds while the hand is within
+    the return radius of its start; this tells a failure that met the objective and lost it
+    before the hand was back ("undone": e.g. a rack set on its pad and dragged off it) from
+    one that met it and never got back, and from one that never met it.
     Returns {"counts": {ending: n} over ENDINGS, "ending": (episodes,) str,
     "object_to_goal_end_m": (episodes,) true object-to-goal distance at the episode's end
     (manipulations with an object: 2, 4, 5, 6; NaN otherwise), "length": (episodes,)}."""

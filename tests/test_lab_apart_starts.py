@@ -32,7 +32,8 @@ def test_only_home_and_fingers_move_and_home_is_a_draw_of_its_own():
     # fingers: closed (commanded and physical) or open, both present
     closed = np.asarray(apart.pipeline_state.episode.closed)
     assert set(closed.tolist()) == {0.0, 1.0}
-    np.testing.assert_allclose(q_apart[:, fingers], np.repeat(env.scene.finger_travel * (1 - closed)[:, None], 2, 1), atol=1e-7)
+    want = np.repeat(env.scene.finger_travel * (1 - closed)[:, None], 2, 1)
+    np.testing.assert_allclose(q_apart[:, fingers], want, atol=1e-7)
     np.testing.assert_array_equal(np.asarray(placed.pipeline_state.episode.closed), 0.0)
 
     # an apart home is its own draw in the jitter box around the placed home point
