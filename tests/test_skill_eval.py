@@ -55,24 +55,28 @@ def test_smaller_exports_shrink_and_act_like_the_float32_policy(tmp_path):
         policy_io.export_policy(policy, str(tmp_path / "bad"), weights_dtype="int4")
 
 
+def built_envs(monkeypatch) -> list:
+    """Every envs.lab.LabEnv built from here on, in order (skill_eval builds one per manipulation)."""
+    import envs.lab
+
+    built, real = [], envs.lab.LabEnv
+
+    def recording(*args, **kwargs):
+        built.append(real(*args, **kwargs))
+        return built[-1]
+
+    monkeypatch.setattr(envs.lab, "LabEnv", recording)
+    return built
+
+
 def test_the_arm_is_the_robot_of_every_episode_and_a_bad_robot_errors(policy, monkeypatch):
     """robot="panda" builds every manipulation's env with the Franka arm (issue 10's fine-tunes
     are chosen this way) and plays the same episode counts; an unknown robot is an error in the
     API and the CLI."""
-    import envs.lab
-
-    robots = []
-    real = envs.lab.LabEnv
-
-    def recording(*args, **kwargs):
-        env = real(*args, **kwargs)
-        robots.append(env.robot)
-        return env
-
-    monkeypatch.setattr(envs.lab, "LabEnv", recording)
+    built = built_envs(monkeypatch)
     arm = skill_eval.evaluate_skill(policy, (1, 7), 0.5, episodes=2, backend="mujoco", max_decisions=4,
                                     robot="panda")
-    assert robots == ["panda", "panda"] and arm[1]["episodes"] == 2 == arm[7]["episodes"]
+    assert [env.robot for env in built] == ["panda", "panda"] and arm[1]["episodes"] == 2 == arm[7]["episodes"]
     with pytest.raises(ValueError, match="robot"):
         skill_eval.evaluate_skill(policy, (1,), 0.5, episodes=2, backend="mujoco", max_decisions=4, robot="ur5")
     with pytest.raises(SystemExit):
@@ -80,20 +84,10 @@ def test_the_arm_is_the_robot_of_every_episode_and_a_bad_robot_errors(policy, mo
 
 
 def test_apart_starts_build_every_env_with_home_apart_and_exclude_a_bank(policy, monkeypatch, tmp_path):
-    import envs.lab
-
-    fractions = []
-    real = envs.lab.LabEnv
-
-    def recording(*args, **kwargs):
-        env = real(*args, **kwargs)
-        fractions.append(env.apart_start_fraction)
-        return env
-
-    monkeypatch.setattr(envs.lab, "LabEnv", recording)
+    built = built_envs(monkeypatch)
     cells = skill_eval.evaluate_skill(policy, (1, 7), 0.5, episodes=2, backend="mujoco", max_decisions=4,
                                       apart_starts=True)
-    assert fractions == [1.0, 1.0] and cells[1]["episodes"] == 2
+    assert [env.apart_start_fraction for env in built] == [1.0, 1.0] and cells[1]["episodes"] == 2
     with pytest.raises(SystemExit):
         skill_eval.main(["--policy", "hiker_jax/checkpoints/hiker/skill1", "--apart-starts",
                          "--start-bank", str(tmp_path / "bank.npz")])
