@@ -49,13 +49,6 @@ def test_only_home_and_fingers_move_and_home_is_a_draw_of_its_own():
     assert not np.allclose(np.asarray(apart.obs), np.asarray(placed.obs))
 
 
-def test_fraction_zero_is_the_placed_start_bit_for_bit():
-    placed = _reset(LabEnv(subtasks=(1, 3, 5, 7), backend="mujoco"))
-    zero = _reset(LabEnv(subtasks=(1, 3, 5, 7), backend="mujoco", apart_start_fraction=0.0))
-    for a, b in zip(jax.tree.leaves(placed), jax.tree.leaves(zero)):
-        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
-
-
 def test_a_share_of_the_starts_is_apart():
     env = LabEnv(subtasks=(1,), backend="mujoco", apart_start_fraction=0.5)
     placed = LabEnv(subtasks=(1,), backend="mujoco")

@@ -253,13 +253,12 @@ class LabEnv(Env):
       bank_qpos, bank_home, available = self.start_bank.sample(subtask, k_pick)
       played = available & (jax.random.uniform(k_use) < self.played_start_fraction)
       qpos = jnp.where(played, bank_qpos, qpos)
+      closed0 = jnp.where(played, 0.0, closed0)
     phys = self.physics.init(qpos)
     f = tasks.facts(self.scene, self.thresholds, phys.view)
     # "home" of S: where the hand starts, or for a played start the chain's own start
     placed_home = f.grip + home_shift  # the hand's start, or for an apart start its own draw
     start = placed_home if self.start_bank is None else jnp.where(played, bank_home, placed_home)
-    if self.start_bank is not None:
-      closed0 = jnp.where(played, 0.0, closed0)
     target = tasks.approach_target(self.scene, f, subtask)
     obj, goal, _ = tasks.object_and_goal(self.scene, f, subtask)
     ep = EpisodeState(
