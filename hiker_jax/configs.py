@@ -42,6 +42,9 @@ class TrainConfig:
     apart_start_fraction: float = 0.0
     init_from: str = ""  # fine-tuning: a run dir (its latest checkpoint's learned parts) or an exported policy (its actor)
     demos: str = DEFAULT_DEMOS["skill1"]
+    # Skills: behaviour cloning reads this set instead of `demos` (e.g. python -m
+    # hiker_jax.dagger: the learner's states labelled by the expert); GAIL keeps `demos`.
+    bc_demos: str = ""
     # --- hierarchy (planner configs only; see hiker_jax/hierarchy.py) -------------------
     mixing: str = ""  # "hiker" (2 softmax weights) or "roman" (7 weights); "" = a skill
     cases: tuple[int, ...] = ()  # long-horizon cases drawn per episode (planners)
@@ -337,6 +340,8 @@ def validate(config: TrainConfig) -> None:
         raise ConfigError(f"apart_start_fraction={config.apart_start_fraction} must lie in [0, 1]")
     if config.apart_start_fraction > 0 and config.is_planner:
         raise ConfigError("apart_start_fraction is for skill runs; a planner's long-horizon episodes start at home")
+    if config.bc_demos and config.is_planner:
+        raise ConfigError("bc_demos is for skill runs; a planner clones the long-horizon expert's demos")
     positive = ("cpu_num_envs", "unroll_length", "num_minibatches", "num_epochs",
                 "total_env_steps", "log_every_iterations", "checkpoint_every_iterations",
                 "keep_checkpoints")

@@ -311,3 +311,28 @@ def test_episode_window_reads_nan_until_the_worlds_have_played_one_episode_cap()
   resumed = EpisodeWindow(3, episode_cap=30)  # a resumed run's worlds are as old as before
   resumed.add(*rows[3], world_decisions=40)
   assert resumed.scalars(config)["success_window/2_pick_drop"] == 1.0
+
+
+def test_bc_demos_is_what_behaviour_cloning_reads():
+    """With bc_obs / bc_actions (config.bc_demos) behaviour cloning fits that set: targets
+    of +1 pull the actor's mean up, -1 down (PPO's own actor step held at ~0), while GAIL's
+    discriminator still reads the demonstrations, the same in both runs."""
+    from toy_env import toy_setup
+
+    env, demos = toy_setup()
+    config = small_config("skill1_mlp", hidden=(8,), actor_learning_rate=1e-9, bc_strength=1.0, bc_steps=10**6)
+    agent = actor_critic.build(config, env.observation_size, env.action_size, total_iterations=4)
+    trainer = make_trainer(config, env, agent, config.num_envs, use_demos=True)
+    state = jax.jit(trainer.init)(jax.random.PRNGKey(0))
+    x = trainer._normalize(state.obs_stats, jnp.asarray(demos.obs))
+    mean = lambda s: float(jnp.mean(agent.policy_mean(s.params, s.net_state, x)))  # noqa: E731
+    after = {}
+    for target in (1.0, -1.0):
+        arrays = dict(demos.as_jax(), bc_obs=jnp.asarray(demos.obs[::2]),
+                      bc_actions=jnp.full((demos.obs[::2].shape[0], 4), target))
+        after[target] = jax.jit(trainer.iteration)(state, arrays)[0]
+    assert mean(after[1.0]) > mean(state) + 1e-3 > mean(after[-1.0]) + 2e-3
+    for a, b in zip(jax.tree.leaves(after[1.0].disc_params), jax.tree.leaves(after[-1.0].disc_params)):
+        np.testing.assert_array_equal(a, b)
+    with pytest.raises(configs.ConfigError, match="bc_demos"):
+        configs.validate(configs.with_overrides(configs.get("planner"), dict(bc_demos="x.npz")))

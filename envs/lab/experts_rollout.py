@@ -27,7 +27,8 @@ def mixed_reset(envs: Sequence) -> Callable[[jax.Array, jax.Array], object]:
 
 
 def make_rollout(env, policy: ScriptedPolicy, steps: Optional[int] = None, record: bool = False,
-                 reset: Optional[Callable[[jax.Array], object]] = None, record_starts: bool = False
+                 reset: Optional[Callable[[jax.Array], object]] = None, record_starts: bool = False,
+                 driver: Optional[Callable[[jax.Array, jax.Array], jax.Array]] = None
                  ) -> Callable[[jax.Array], dict]:
   """Returns run(keys (n, 2)) -> dict, jitted:
     success (n,) bool    the episode met its goal (env metrics["success"])
@@ -49,7 +50,10 @@ def make_rollout(env, policy: ScriptedPolicy, steps: Optional[int] = None, recor
     start_home (n, 3) float32      the episode's gripper start ("home" in S)
   steps defaults to env.max_steps (the episode cap). The loop is a lax.while_loop that
   stops early once every world is done (same result as running to the cap).
-  reset: keys (n, 2) -> batched start State (default vmap(env.reset)); env.step steps it."""
+  reset: keys (n, 2) -> batched start State (default vmap(env.reset)); env.step steps it.
+  driver: driver(obs (n, OBS_SIZE), expert_action (n, 4)) -> the action executed (n, 4)
+  (default: the expert's). The expert still reads every state and its actions are what
+  `action` records: labels of the states another policy visits (DAgger)."""
   steps = env.max_steps if steps is None else int(steps)
   reset = jax.vmap(env.reset) if reset is None else reset
   env_step = jax.vmap(env.step)
@@ -79,7 +83,7 @@ def make_rollout(env, policy: ScriptedPolicy, steps: Optional[int] = None, recor
     def body(carry):
       t, state, es, done, success, length, rec = carry
       action, es_next, manip = act(state.obs, es)
-      nxt = env_step(state, action)
+      nxt = env_step(state, action if driver is None else driver(state.obs, action))
       keep = lambda old, new: jnp.where(done.reshape(done.shape + (1,) * (new.ndim - 1)), old, new)
       if record:
         live = ~done

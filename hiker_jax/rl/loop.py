@@ -79,10 +79,10 @@ def make_lab_env(config: configs.TrainConfig):
                   apart_start_fraction=config.apart_start_fraction)
 
 
-def load_lab_demos(config: configs.TrainConfig) -> Demonstrations:
-    """The config's demonstration file (envs.lab.demos format), restricted to its chain.
-    A missing or malformed file raises FileNotFoundError naming the path and the command
-    that makes it."""
+def load_lab_demos(config: configs.TrainConfig, path: Optional[str] = None) -> Demonstrations:
+    """The config's demonstration file (envs.lab.demos format; `path` instead of
+    config.demos when given), restricted to its chain. A missing or malformed file raises
+    FileNotFoundError naming the path and the command that makes it."""
     if config.is_planner:  # the long-horizon expert's states, labelled with the skill to use
         from hiker_jax import hierarchy
 
@@ -90,7 +90,7 @@ def load_lab_demos(config: configs.TrainConfig) -> Demonstrations:
     from envs.lab import demos as lab_demos
 
     try:
-        data = lab_demos.load(config.demos)
+        data = lab_demos.load(path or config.demos)
     except lab_demos.DemoFileError as e:
         raise FileNotFoundError(str(e)) from None
     keep = np.isin(np.asarray(data.subtask), np.asarray(config.subtasks))
@@ -313,7 +313,13 @@ def train(
 
     trainer = make_trainer(config, env, agent, config.num_envs, use_demos=demos is not None)
     init, iteration, state_sh = parallel.compile_trainer(trainer, mesh)
-    demos_device = parallel.put_replicated(demos.as_jax(), mesh) if demos is not None else None
+    demo_arrays = demos.as_jax() if demos is not None else None
+    if demo_arrays is not None and config.bc_demos and config.bc_strength > 0:
+        bc_set = load_lab_demos(config, config.bc_demos)
+        bc_set.check_compatible(env.observation_size, env.action_size, config.subtasks)
+        demo_arrays.update(bc_obs=jnp.asarray(bc_set.obs, jnp.float32), bc_actions=jnp.asarray(bc_set.actions, jnp.float32))
+        say(f"behaviour cloning on {config.bc_demos} ({bc_set.num_steps} steps); GAIL on {config.demos}")
+    demos_device = parallel.put_replicated(demo_arrays, mesh) if demo_arrays is not None else None
 
     say(f"config {config.name}:\n" + json.dumps(config.to_dict(), indent=2))
     save_config(config, run_dir)

@@ -175,6 +175,8 @@ class Trainer:
         (steps_per_iteration, as its refits in training see a rollout), not the minibatch.
         Returns the state and {"bc_pretrain_loss": (steps,)}."""
         cfg = self.config
+        bc_obs, bc_actions = _bc_keys(demos)
+        demos = {"obs": demos[bc_obs], "actions": demos[bc_actions]}  # BC's own set, where given
         stats = normalize.update(ts.obs_stats, demos["obs"]) if cfg.normalize_observations else ts.obs_stats
         batch = self.steps_per_iteration // cfg.num_minibatches
         optimizer = optax.adam(cfg.bc_pretrain_learning_rate)
@@ -205,8 +207,11 @@ class Trainer:
             "bc_pretrain_loss": losses}
 
     def iteration(self, ts: TrainState, demos: Optional[dict]) -> tuple[TrainState, dict]:
-        """demos: {"obs": (N, D), "actions": (N, A)} or None (then no GAIL and no BC)."""
+        """demos: {"obs": (N, D), "actions": (N, A)} or None (then no GAIL and no BC), and
+        optionally {"bc_obs": (M, D), "bc_actions": (M, A)}: behaviour cloning's own set
+        (config.bc_demos), GAIL keeping obs."""
         cfg, agent = self.config, self.agent
+        bc_obs, bc_actions = _bc_keys(demos)
         rng, rollout_rng, epoch_rng = jax.random.split(ts.rng, 3)
         stats = ts.obs_stats
 
@@ -264,7 +269,7 @@ class Trainer:
 
         def minibatch_step(carry, inputs):
             params, net_state, opt_state, bc_opt_state, disc_params, disc_opt_state = carry
-            mb, demo_idx, disc_key, update_step = inputs
+            mb, demo_idx, bc_idx, disc_key, update_step = inputs
             grads, aux = jax.grad(self._ppo_loss, has_aux=True)(params, net_state, mb)
             aux["grad_norm"] = optax.tree.norm(grads)
             if cfg.critic_warmup_iterations > 0:
@@ -279,9 +284,10 @@ class Trainer:
             params = optax.apply_updates(params, updates)
             if self.use_demos:
                 demo_x = self._normalize(stats, demos["obs"][demo_idx])
-                demo_a = jnp.clip(demos["actions"][demo_idx], -1.0, 1.0)
+                bc_x = self._normalize(stats, demos[bc_obs][bc_idx]) if bc_obs != "obs" else demo_x
+                bc_a = jnp.clip(demos[bc_actions][bc_idx], -1.0, 1.0)
                 bc_value, bc_grads = jax.value_and_grad(self._bc_loss)(
-                    params["actor"], net_state, demo_x, demo_a
+                    params["actor"], net_state, bc_x, bc_a
                 )
                 if cfg.critic_warmup_iterations > 0:
                     bc_grads = jax.tree.map(lambda g: train_actor * g, bc_grads)
@@ -312,10 +318,12 @@ class Trainer:
             mbs = jax.tree.map(lambda a: a[perm].reshape((num_mb, mb_size) + a.shape[1:]), batch)
             n_demo = demos["obs"].shape[0] if self.use_demos else 1
             demo_idx = jax.random.randint(demo_key, (num_mb, mb_size), 0, n_demo)
+            bc_idx = (demo_idx if bc_obs == "obs" else jax.random.randint(
+                jax.random.fold_in(demo_key, 1), (num_mb, mb_size), 0, demos[bc_obs].shape[0]))
             disc_keys = jax.random.split(disc_key, num_mb)
             # 1-based count of optimiser steps over the whole run
             steps = ts.iteration * updates_per_iteration + epoch_index * num_mb + jnp.arange(1, num_mb + 1)
-            return jax.lax.scan(minibatch_step, carry, (mbs, demo_idx, disc_keys, steps))
+            return jax.lax.scan(minibatch_step, carry, (mbs, demo_idx, bc_idx, disc_keys, steps))
 
         carry = (ts.params, ts.net_state, ts.opt_state, ts.bc_opt_state, ts.disc_params, ts.disc_opt_state)
         carry, aux = jax.lax.scan(
@@ -352,6 +360,11 @@ class Trainer:
             iteration=ts.iteration + 1, rng=rng,
         )
         return new_state, metrics
+
+
+def _bc_keys(demos: Optional[dict]) -> tuple[str, str]:
+    """The demos' keys behaviour cloning reads: bc_obs / bc_actions where given, else GAIL's."""
+    return ("bc_obs", "bc_actions") if demos is not None and "bc_obs" in demos else ("obs", "actions")
 
 
 def make_trainer(config, base_env: Env, agent: ActorCritic, num_envs: int, use_demos: bool) -> Trainer:

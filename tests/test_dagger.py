@@ -1,0 +1,80 @@
+"""DAgger labels (hiker_jax.dagger): the learner's policy drives, the expert labels."""
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from envs.lab import LabEnv
+from envs.lab import demos as lab_demos
+from envs.lab.experts import scripted_policy
+from envs.lab.experts_rollout import make_rollout
+from envs.lab.observation import OBS_LAYOUT
+from hiker_jax import dagger
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class IdlePolicy:
+    """A learner that never moves the hand: its states are the start, held."""
+
+    source: str = "idle"
+    step: int = 0
+
+    def mean(self, obs):
+        return jnp.zeros(obs.shape[:-1] + (4,))
+
+
+@pytest.fixture(scope="module")
+def idle_labels():
+    return dagger.label_rollouts(IdlePolicy(), subtasks=(7,), episodes=2, noise_cm=0.0, seed=3, nthread=1)
+
+
+def test_the_driver_acts_and_the_expert_labels():
+    env = LabEnv(subtasks=(7,), noise_cm=0.0, backend="mujoco", nthread=1)
+    keys = jax.random.split(jax.random.PRNGKey(0), 2)
+    idle = jax.device_get(make_rollout(env, scripted_policy(env), steps=12, record=True,
+                                       driver=lambda obs, a: jnp.zeros_like(a))(keys))
+    expert = jax.device_get(make_rollout(env, scripted_policy(env), steps=12, record=True)(keys))
+    # the same first state and expert memory: the same first label
+    np.testing.assert_array_equal(idle["obs"][0], expert["obs"][0])
+    np.testing.assert_array_equal(idle["action"][0], expert["action"][0])
+    # the expert drives its own hand towards the button; the idle one stays where it started
+    button = OBS_LAYOUT["button"].start
+    hand_moved = lambda out: np.abs(out["obs"][-1, :, button:button + 3] - out["obs"][0, :, button:button + 3]).max()  # noqa: E731
+    assert hand_moved(idle) < 1e-3 < hand_moved(expert)
+    assert np.abs(idle["action"][1:]).max() > 0.1  # the labels still say "go"
+
+
+def test_every_learner_episode_is_kept_with_expert_labels(idle_labels):
+    env = LabEnv(subtasks=(7,), noise_cm=0.0, backend="mujoco", nthread=1)
+    meta = lab_demos.json.loads(str(idle_labels["meta_json"]))
+    assert meta["dagger"]["learner_success"] == {"7": 0.0}  # an idle hand never presses the button
+    assert idle_labels["obs"].shape[0] == 2 * env.max_steps  # failed episodes run to the cap and stay
+    assert int(idle_labels["episode_start"].sum()) == 2 and idle_labels["episode_start"][env.max_steps]
+    assert set(idle_labels["manip"].tolist()) == {7} and set(idle_labels["chain"].tolist()) == {1}
+    # the label of each start is the expert's first action there
+    first = jax.device_get(make_rollout(env, scripted_policy(env), steps=1, record=True)(
+        jax.random.split(jax.random.fold_in(jax.random.fold_in(jax.random.PRNGKey(3), 7), 0), 2)))
+    np.testing.assert_allclose(idle_labels["actions"][[0, env.max_steps]], first["action"][0], atol=1e-6)
+
+
+def test_merged_file_loads_with_the_expert_rows_first(idle_labels, tmp_path):
+    expert = lab_demos.load(lab_demos.default_path("chain1"))
+    path = str(tmp_path / "dagger.npz")
+    lab_demos.save(path, dagger.merge([expert], idle_labels))
+    merged = lab_demos.load(path)
+    n = expert.obs.shape[0]
+    assert merged.obs.shape[0] == n + idle_labels["obs"].shape[0]
+    np.testing.assert_array_equal(merged.actions[:n], expert.actions)
+    np.testing.assert_array_equal(merged.actions[n:], idle_labels["actions"])
+    assert merged.meta["merged_first"][0]["num_steps"] == n and merged.meta["dagger"]["policy"] == "idle"
+
+
+def test_cli_errors_name_the_problem(capsys):
+    with pytest.raises(SystemExit):
+        dagger.main(["--policy", "no/such/dir", "--out", "x.npz"])
+    assert "no/such/dir" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        dagger.main(["--policy", "hiker_jax/checkpoints/hiker/skill2", "--episodes", "0", "--out", "x.npz"])
+    assert "--episodes" in capsys.readouterr().err
