@@ -1,20 +1,17 @@
-"""DAgger labels: the states a trained skill visits, labelled with the scripted expert's actions.
+"""DAgger labels: the states a trained skill visits, labelled by the scripted expert.
 
-Behaviour cloning on the expert's own episodes teaches the expert's states only; a skill
-that drifts off them (a rack tilted in the grasp, a hand handed over away from home) meets
-states no demonstration shows. DAgger (Ross et al., 2011) rolls the learner out, lets the
-expert say what it would have done in every state the learner reached, and trains on the
-union. Here the skill acts by its mean (as in the hierarchy); the stateful scripted expert
-(envs/lab/experts.py) reads the same noisy S at every step and its action is the label.
-Every episode is kept, successful or not: the failures hold the states that matter.
+BC on expert episodes teaches the expert's states only. DAgger (Ross et al., 2011) rolls
+the learner out (here by its mean, as in the hierarchy), has the stateful expert label
+every state it reached from the same noisy S, and trains on the union. Failed episodes stay.
 
-    python -m hiker_jax.dagger --policy hiker_jax/checkpoints/hiker/skill2 --episodes 100 \\
-        --noise 0.5 --seed 10 --with runs/demos/chain2_200.npz --out runs/demos/chain2_dagger1.npz
+    python -m hiker_jax.dagger --policy hiker_jax/checkpoints/hiker/skill2 --episodes 200 \
+        --seed 10 --with runs/demos/chain2_200.npz --out runs/demos/chain2_dagger1.npz
 
-The output is a demonstration file (envs/lab/demos.py format; `--with` files' rows first)
-that `--set bc_demos=FILE` makes the behaviour-cloning set of a run while GAIL keeps
-`demos`, the expert's own states: GAIL's discriminator must only see expert states.
-Use a --seed other than the evaluation's scenes (skill_eval's seeds 0 and 1).
+The output is an envs/lab/demos.py file (`--with` files' rows first) for `--set
+bc_demos=FILE`: BC reads it, GAIL keeps `demos` (its discriminator must see expert states
+only). Use a --seed other than skill_eval's scenes (0, 1). Measured (RESULTS.md): on the
+shipped skill 2's states the labels differ from its actions far more than on the expert's
+(the expert corrects every velocity error at once), and BC on them collapsed the skill.
 """
 from __future__ import annotations
 
@@ -30,11 +27,11 @@ import numpy as np
 
 def label_rollouts(policy, subtasks: Sequence[int], episodes: int, noise_cm: float = 0.5, seed: int = 10,
                    backend: str = "mujoco", nthread: Optional[int] = None, obs_dtype: str = "float16",
-                   apart_start_fraction: float = 0.0, command: str = "") -> dict:
-    """`episodes` deterministic episodes of `policy` per subtask, every visited state labelled
-    by the expert. Returns the arrays of envs.lab.demos (rows of the learner's episodes, the
-    expert's actions) with meta_json, whose "learner_success" gives the skill's success per
-    subtask on these episodes."""
+                   command: str = "") -> dict:
+    """`episodes` deterministic episodes of `policy` per subtask (placed starts), every state
+    labelled by the expert: the arrays of envs.lab.demos, whose meta_json's "dagger" gives
+    per subtask the skill's success on them (learner_success) and the mean squared gap of
+    its own (clipped) actions to the labels per action dimension (label_mse)."""
     import jax
     import jax.numpy as jnp
     import mujoco
@@ -48,24 +45,23 @@ def label_rollouts(policy, subtasks: Sequence[int], episodes: int, noise_cm: flo
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     rows = {k: [] for k in ("obs", "actions", "subtask", "manip", "episode_start")}
-    groups, learner_success = [], {}
+    groups, learner_success, label_mse = [], {}, {}
     driver = jax.vmap(lambda obs, expert_action: jnp.clip(policy.mean(obs), -1.0, 1.0))
     for s in (int(s) for s in subtasks):
-        env = LabEnv(subtasks=(s,), noise_cm=noise_cm, backend=backend, nthread=nthread,
-                     apart_start_fraction=apart_start_fraction)
+        env = LabEnv(subtasks=(s,), noise_cm=noise_cm, backend=backend, nthread=nthread)
         run = make_rollout(env, scripted_policy(env), record=True, driver=driver)
         key = jax.random.fold_in(jax.random.fold_in(jax.random.PRNGKey(seed), s), int(round(noise_cm * 100)))
         out = jax.device_get(run(jax.random.split(key, episodes)))
         learner_success[str(s)] = float(np.mean(out["success"]))
+        valid = out["valid"].reshape(-1)
+        obs, label = out["obs"].reshape(-1, OBS_SIZE)[valid], out["action"].reshape(-1, 4)[valid]
+        own = np.concatenate([jax.device_get(driver(obs[i:i + 8192], label[i:i + 8192])) for i in range(0, len(obs), 8192)])
+        label_mse[str(s)] = np.mean(np.square(own - np.clip(label, -1, 1)), axis=0).round(5).tolist()
         for i in range(episodes):
             n = int(out["length"][i])
-            rows["obs"].append(out["obs"][:n, i])
-            rows["actions"].append(out["action"][:n, i])
-            rows["subtask"].append(out["pointer"][:n, i])
-            rows["manip"].append(out["manip"][:n, i])
-            start = np.zeros(n, bool)
-            start[0] = True
-            rows["episode_start"].append(start)
+            for name, key in (("obs", "obs"), ("actions", "action"), ("subtask", "pointer"), ("manip", "manip")):
+                rows[name].append(out[key][:n, i])
+            rows["episode_start"].append(np.arange(n) == 0)
             groups.append(s)
     arrays = dict(
         obs=np.concatenate(rows["obs"]).astype(obs_dtype),
@@ -82,8 +78,8 @@ def label_rollouts(policy, subtasks: Sequence[int], episodes: int, noise_cm: flo
         obs_size=OBS_SIZE, obs_layout={k: [v.start, v.stop] for k, v in OBS_LAYOUT.items()},
         scene_sha256_16=lab_demos._scene_hash(), mujoco=mujoco.__version__, jax=jax.__version__,
         num_steps=int(arrays["obs"].shape[0]), num_episodes=len(groups), command=command,
-        dagger=dict(policy=policy.source, step=int(policy.step),
-                    learner_success=learner_success, apart_start_fraction=apart_start_fraction),
+        dagger=dict(policy=policy.source, step=int(policy.step), learner_success=learner_success,
+                    label_mse=label_mse),
     )
     arrays["meta_json"] = np.array(json.dumps(meta, sort_keys=True))
     return arrays
@@ -109,24 +105,20 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
     p = argparse.ArgumentParser(prog="python -m hiker_jax.dagger", description=__doc__.split("\n")[0])
     p.add_argument("--policy", required=True, help="a skill's run directory or exported policy")
-    p.add_argument("--checkpoint", type=int, default=None, help="a run directory's iteration (default: latest)")
+    p.add_argument("--checkpoint", type=int, default=None, help="a run dir's iteration (default: latest)")
     p.add_argument("--subtasks", type=int, nargs="+", default=None, help="default: the skill's chain")
     p.add_argument("--episodes", type=int, default=100, help="learner episodes per subtask")
     p.add_argument("--noise", type=float, default=0.5, help="observation noise n in cm")
     p.add_argument("--seed", type=int, default=10)
-    p.add_argument("--apart-fraction", type=float, default=0.0,
-                   help="share of starts with home drawn apart from the hand (LabEnv apart_start_fraction)")
     p.add_argument("--nthread", type=int, default=None, help="C MuJoCo threads (default: all cores)")
     p.add_argument("--with", dest="merge", nargs="*", default=[], metavar="DEMOS",
-                   help="demonstration files whose rows come first (the expert's demos, earlier rounds)")
+                   help="demo files whose rows come first (the expert's, earlier rounds)")
     p.add_argument("--out", required=True, help="output .npz")
     args = p.parse_args(argv)
     if args.episodes < 1:
         p.error(f"--episodes must be >= 1, got {args.episodes}")
     if args.noise < 0:
         p.error(f"--noise must be >= 0 cm, got {args.noise}")
-    if not 0.0 <= args.apart_fraction <= 1.0:
-        p.error(f"--apart-fraction {args.apart_fraction}: give a share in [0, 1]")
     try:
         policy = policy_io.load_policy(args.policy, checkpoint=args.checkpoint)
     except policy_io.PolicyLoadError as e:
@@ -141,13 +133,14 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     started = time.perf_counter()
     command = "python -m hiker_jax.dagger " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
     arrays = label_rollouts(policy, subtasks, args.episodes, args.noise, args.seed, nthread=args.nthread,
-                            apart_start_fraction=args.apart_fraction, command=command)
-    learner = json.loads(str(arrays["meta_json"]))["dagger"]["learner_success"]
+                            command=command)
+    info = json.loads(str(arrays["meta_json"]))["dagger"]
     if first:
         arrays = merge(first, arrays)
     lab_demos.save(args.out, arrays)
-    print(f"{args.out}: {arrays['obs'].shape[0]} rows ({len(first)} file(s) merged first); learner success "
-          + ", ".join(f"{s}: {100 * v:.0f}%" for s, v in learner.items())
+    print(f"{args.out}: {arrays['obs'].shape[0]} rows ({len(first)} files first); learner success "
+          + ", ".join(f"{s}: {100 * v:.0f}%" for s, v in info["learner_success"].items())
+          + "; label MSE per action dim " + str(info["label_mse"])
           + f"; {time.perf_counter() - started:.0f} s")
     return 0
 

@@ -16,7 +16,7 @@ from hiker_jax import dagger
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class IdlePolicy:
-    """A learner that never moves the hand: its states are the start, held."""
+    """A learner that never moves the hand."""
 
     source: str = "idle"
     step: int = 0
@@ -36,24 +36,22 @@ def test_the_driver_acts_and_the_expert_labels():
     idle = jax.device_get(make_rollout(env, scripted_policy(env), steps=12, record=True,
                                        driver=lambda obs, a: jnp.zeros_like(a))(keys))
     expert = jax.device_get(make_rollout(env, scripted_policy(env), steps=12, record=True)(keys))
-    # the same first state and expert memory: the same first label
     np.testing.assert_array_equal(idle["obs"][0], expert["obs"][0])
     np.testing.assert_array_equal(idle["action"][0], expert["action"][0])
-    # the expert drives its own hand towards the button; the idle one stays where it started
+    # the expert's hand moves to the button, the idle one stays
     button = OBS_LAYOUT["button"].start
     hand_moved = lambda out: np.abs(out["obs"][-1, :, button:button + 3] - out["obs"][0, :, button:button + 3]).max()  # noqa: E731
     assert hand_moved(idle) < 1e-3 < hand_moved(expert)
-    assert np.abs(idle["action"][1:]).max() > 0.1  # the labels still say "go"
+    assert np.abs(idle["action"][1:]).max() > 0.1  # the labels still say go
 
 
 def test_every_learner_episode_is_kept_with_expert_labels(idle_labels):
     env = LabEnv(subtasks=(7,), noise_cm=0.0, backend="mujoco", nthread=1)
     meta = lab_demos.json.loads(str(idle_labels["meta_json"]))
-    assert meta["dagger"]["learner_success"] == {"7": 0.0}  # an idle hand never presses the button
+    assert meta["dagger"]["learner_success"] == {"7": 0.0}  # an idle hand never presses it
     assert idle_labels["obs"].shape[0] == 2 * env.max_steps  # failed episodes run to the cap and stay
     assert int(idle_labels["episode_start"].sum()) == 2 and idle_labels["episode_start"][env.max_steps]
     assert set(idle_labels["manip"].tolist()) == {7} and set(idle_labels["chain"].tolist()) == {1}
-    # the label of each start is the expert's first action there
     first = jax.device_get(make_rollout(env, scripted_policy(env), steps=1, record=True)(
         jax.random.split(jax.random.fold_in(jax.random.fold_in(jax.random.PRNGKey(3), 7), 0), 2)))
     np.testing.assert_allclose(idle_labels["actions"][[0, env.max_steps]], first["action"][0], atol=1e-6)
@@ -78,3 +76,10 @@ def test_cli_errors_name_the_problem(capsys):
     with pytest.raises(SystemExit):
         dagger.main(["--policy", "hiker_jax/checkpoints/hiker/skill2", "--episodes", "0", "--out", "x.npz"])
     assert "--episodes" in capsys.readouterr().err
+
+
+def test_label_gap_is_measured_against_the_learners_own_actions(idle_labels):
+    """The idle learner acts 0: the gap is the labels' mean square."""
+    meta = lab_demos.json.loads(str(idle_labels["meta_json"]))
+    expected = np.mean(np.square(np.clip(idle_labels["actions"], -1, 1)), axis=0)
+    np.testing.assert_allclose(meta["dagger"]["label_mse"]["7"], expected, rtol=1e-3, atol=1e-5)

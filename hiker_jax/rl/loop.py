@@ -80,9 +80,8 @@ def make_lab_env(config: configs.TrainConfig):
 
 
 def load_lab_demos(config: configs.TrainConfig, path: Optional[str] = None) -> Demonstrations:
-    """The config's demonstration file (envs.lab.demos format; `path` instead of
-    config.demos when given), restricted to its chain. A missing or malformed file raises
-    FileNotFoundError naming the path and the command that makes it."""
+    """The demonstration file `path` (default config.demos), restricted to the chain. A
+    missing or malformed file raises FileNotFoundError naming the path and its command."""
     if config.is_planner:  # the long-horizon expert's states, labelled with the skill to use
         from hiker_jax import hierarchy
 
@@ -220,8 +219,7 @@ class EpisodeWindow:
     Until every world has played one episode cap (`episode_cap` decisions, given with each
     interval as `world_decisions`: the worlds' age, which a resumed run carries on) they
     are NaN: before that only the short (mostly successful) episodes have ended, so a
-    BC-started run would read ~100 % success there (measured: 96-100 % in a skill 2
-    fine-tune's first 80 iterations, 45-50 % after)."""
+    BC-started run would read ~100 % (a skill 2 fine-tune: 96-100 %, 45-50 % after)."""
 
     def __init__(self, intervals: int, episode_cap: int = 0):
         self.intervals = max(1, int(intervals))
@@ -317,8 +315,8 @@ def train(
     if demo_arrays is not None and config.bc_demos and config.bc_strength > 0:
         bc_set = load_lab_demos(config, config.bc_demos)
         bc_set.check_compatible(env.observation_size, env.action_size, config.subtasks)
-        demo_arrays.update(bc_obs=jnp.asarray(bc_set.obs, jnp.float32), bc_actions=jnp.asarray(bc_set.actions, jnp.float32))
-        say(f"behaviour cloning on {config.bc_demos} ({bc_set.num_steps} steps); GAIL on {config.demos}")
+        demo_arrays.update({"bc_" + k: v for k, v in bc_set.as_jax().items()})
+        say(f"BC on {config.bc_demos} ({bc_set.num_steps} steps); GAIL on {config.demos}")
     demos_device = parallel.put_replicated(demo_arrays, mesh) if demo_arrays is not None else None
 
     say(f"config {config.name}:\n" + json.dumps(config.to_dict(), indent=2))
