@@ -34,18 +34,16 @@ def label_rollouts(policy, subtasks: Sequence[int], episodes: int, noise_cm: flo
     its own (clipped) actions to the labels per action dimension (label_mse)."""
     import jax
     import jax.numpy as jnp
-    import mujoco
 
     from envs.lab import LabEnv
     from envs.lab import demos as lab_demos
     from envs.lab.experts import scripted_policy
     from envs.lab.experts_rollout import make_rollout
-    from envs.lab.observation import OBS_LAYOUT, OBS_SIZE
+    from envs.lab.observation import OBS_SIZE
 
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
-    rows = {k: [] for k in ("obs", "actions", "subtask", "manip", "episode_start")}
-    groups, learner_success, label_mse = [], {}, {}
+    rows, groups, learner_success, label_mse = {}, [], {}, {}
     driver = jax.vmap(lambda obs, expert_action: jnp.clip(policy.mean(obs), -1.0, 1.0))
     for s in (int(s) for s in subtasks):
         env = LabEnv(subtasks=(s,), noise_cm=noise_cm, backend=backend, nthread=nthread)
@@ -58,31 +56,13 @@ def label_rollouts(policy, subtasks: Sequence[int], episodes: int, noise_cm: flo
         own = np.concatenate([jax.device_get(driver(obs[i:i + 8192], label[i:i + 8192])) for i in range(0, len(obs), 8192)])
         label_mse[str(s)] = np.mean(np.square(own - np.clip(label, -1, 1)), axis=0).round(5).tolist()
         for i in range(episodes):
-            n = int(out["length"][i])
-            for name, key in (("obs", "obs"), ("actions", "action"), ("subtask", "pointer"), ("manip", "manip")):
-                rows[name].append(out[key][:n, i])
-            rows["episode_start"].append(np.arange(n) == 0)
+            lab_demos.add_episode(rows, out, i)
             groups.append(s)
-    arrays = dict(
-        obs=np.concatenate(rows["obs"]).astype(obs_dtype),
-        actions=np.concatenate(rows["actions"]).astype(np.float32),
-        subtask=np.concatenate(rows["subtask"]).astype(np.int8),
-        manip=np.concatenate(rows["manip"]).astype(np.int8),
-        episode_start=np.concatenate(rows["episode_start"]),
-        episode_group=np.asarray(groups, np.int8),
-    )
-    arrays["chain"] = np.where(arrays["manip"] % 2 == 1, 1, 2).astype(np.int8)
-    meta = dict(
-        format_version=lab_demos.FORMAT_VERSION, kind="subtasks", groups=[int(s) for s in subtasks],
-        episodes_per_group=episodes, noise_cm=noise_cm, seed=seed, backend=backend, obs_dtype=obs_dtype,
-        obs_size=OBS_SIZE, obs_layout={k: [v.start, v.stop] for k, v in OBS_LAYOUT.items()},
-        scene_sha256_16=lab_demos._scene_hash(), mujoco=mujoco.__version__, jax=jax.__version__,
-        num_steps=int(arrays["obs"].shape[0]), num_episodes=len(groups), command=command,
-        dagger=dict(policy=policy.source, step=int(policy.step), learner_success=learner_success,
-                    label_mse=label_mse),
-    )
-    arrays["meta_json"] = np.array(json.dumps(meta, sort_keys=True))
-    return arrays
+    meta = dict(kind="subtasks", groups=[int(s) for s in subtasks], episodes_per_group=episodes,
+                noise_cm=noise_cm, seed=seed, backend=backend, command=command,
+                dagger=dict(policy=policy.source, step=int(policy.step), learner_success=learner_success,
+                            label_mse=label_mse))
+    return lab_demos.pack(rows, groups, obs_dtype, meta)
 
 
 def merge(first: Sequence, arrays: dict) -> dict:

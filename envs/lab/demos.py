@@ -4,14 +4,12 @@ Record successful scripted-expert episodes (envs/lab/experts.py) as compact arra
 compressed .npz (no pickle):
 
     python -m envs.lab.demos --subtasks 1 3 5 7 --episodes 20 --noise 0.5 --out chain1.npz
-    python -m envs.lab.demos --subtasks 2 4 6 --episodes 20 --noise 0.5 --out chain2.npz
     python -m envs.lab.demos --cases 1 2 3 4 5 6 7 --episodes 3 --noise 0.5 --out planner.npz
     python -m envs.lab.demos --subtasks 2 4 6 --episodes 200 --start-bank BANK.npz --out played2.npz
 
 With --start-bank (skill demos) a share (--played-fraction, default 1) of the episodes
-starts from scenes a long-horizon chain played (envs/lab/start_bank.py) instead of placed
-ones: the expert's answer to the states a hierarchy hands over (manipulation 1 has no
-played start and keeps placed ones). --apart-fraction: LabEnv(apart_start_fraction=...).
+starts from scenes a chain played (envs/lab/start_bank.py; manipulation 1 keeps placed
+ones). --apart-fraction: LabEnv(apart_start_fraction=...).
 
 `--episodes` counts successful episodes per subtask (per case with --cases). An episode
 that fails is dropped and replaced by one from a fresh key; keys are derived from --seed,
@@ -30,13 +28,13 @@ Arrays, N = total decisions, rows of one episode contiguous, episodes in key ord
   meta_json      () str      metadata: noise_cm, seed, backend, kind ("subtasks"|"cases"),
                              groups, episodes per group, attempts, obs layout, obs dtype,
                              scene file hash, library versions, the command line
-`load(path)` returns a frozen `Demos` and raises `DemoFileError` (naming the path, the
-problem and the command that makes the file) for a missing or malformed file; it warns
-when the file was recorded in another version of assets/lab.xml.
+`load(path)` returns a frozen `Demos`, raises `DemoFileError` (naming the path, the
+problem and the command that makes it) for a missing or malformed file and warns when it
+was recorded in another version of assets/lab.xml.
 
-obs float16 (the default for the shipped sets, --obs-dtype): its rounding (relative 2^-11,
-< 0.4 mm on any distance in the lab) is far below the 0.5 cm noise of S; tests check the
-rounding against the noise and that the expert's actions from rounded S barely change.
+obs float16 (the default, --obs-dtype): its rounding (relative 2^-11, < 0.4 mm on any
+distance in the lab) is far below the 0.5 cm noise of S (tested, with the expert's actions
+from rounded S).
 """
 from __future__ import annotations
 
@@ -177,15 +175,13 @@ def record(subtasks: Optional[Sequence[int]] = None, cases: Optional[Sequence[in
            obs_dtype: str = "float16", max_rounds: int = 10, nthread: Optional[int] = None,
            command: str = "", start_bank: Optional[str] = None, played_start_fraction: float = 1.0,
            apart_start_fraction: float = 0.0) -> dict:
-  """Runs the expert until `episodes` successes per subtask (or case); returns the arrays
-  and metadata that `save` writes. Deterministic in (arguments, code, library versions)."""
+  """Runs the expert until `episodes` successes per subtask (or case): the arrays `save`
+  writes. Deterministic in (arguments, code, library versions)."""
   import jax
-  import mujoco
 
   from envs.lab import LabEnv
   from envs.lab.experts import scripted_policy
   from envs.lab.experts_rollout import make_rollout
-  from envs.lab.observation import OBS_LAYOUT, OBS_SIZE
   from envs.lab.start_bank import StartBank
 
   if (subtasks is None) == (cases is None):
@@ -201,8 +197,7 @@ def record(subtasks: Optional[Sequence[int]] = None, cases: Optional[Sequence[in
     raise ValueError("apart_start_fraction= is for skill demos (subtasks=)")
   bank = None if start_bank is None else StartBank.load(start_bank)
   groups = tuple(int(g) for g in (subtasks if cases is None else cases))
-  rows = {k: [] for k in ("obs", "actions", "subtask", "manip", "episode_start")}
-  episode_group, attempts = [], {}
+  rows, episode_group, attempts = {}, [], {}
   for g in groups:
     env = (LabEnv(subtasks=(g,), noise_cm=noise_cm, backend=backend, nthread=nthread, start_bank=bank,
                   played_start_fraction=played_start_fraction, apart_start_fraction=apart_start_fraction)
@@ -217,14 +212,7 @@ def record(subtasks: Optional[Sequence[int]] = None, cases: Optional[Sequence[in
       for i in np.flatnonzero(out["success"]):
         if kept == episodes:
           break
-        L = int(out["length"][i])
-        rows["obs"].append(out["obs"][:L, i])
-        rows["actions"].append(out["action"][:L, i])
-        rows["subtask"].append(out["pointer"][:L, i])
-        rows["manip"].append(out["manip"][:L, i])
-        start = np.zeros(L, bool)
-        start[0] = True
-        rows["episode_start"].append(start)
+        add_episode(rows, out, i)
         episode_group.append(g)
         kept += 1
       if kept == episodes:
@@ -233,27 +221,40 @@ def record(subtasks: Optional[Sequence[int]] = None, cases: Optional[Sequence[in
       raise RuntimeError(f"{kind[:-1]} {g}: only {kept} of {episodes} successful episodes in "
                          f"{tried} attempts at noise {noise_cm} cm")
     attempts[str(g)] = tried
-  arrays = dict(
-      obs=np.concatenate(rows["obs"]).astype(obs_dtype),
-      actions=np.concatenate(rows["actions"]).astype(np.float32),
-      subtask=np.concatenate(rows["subtask"]).astype(np.int8),
-      manip=np.concatenate(rows["manip"]).astype(np.int8),
-      episode_start=np.concatenate(rows["episode_start"]),
-      episode_group=np.asarray(episode_group, np.int8),
-  )
-  arrays["chain"] = np.where(arrays["manip"] % 2 == 1, 1, 2).astype(np.int8)
-  meta = dict(
-      format_version=FORMAT_VERSION, kind=kind, groups=list(groups), episodes_per_group=episodes,
-      attempts_per_group=attempts, noise_cm=noise_cm, seed=seed, backend=backend,
-      obs_dtype=obs_dtype, obs_size=OBS_SIZE,
-      obs_layout={k: [v.start, v.stop] for k, v in OBS_LAYOUT.items()},
-      scene_sha256_16=_scene_hash(), mujoco=mujoco.__version__, jax=jax.__version__,
-      num_steps=int(arrays["obs"].shape[0]), num_episodes=len(episode_group), command=command,
-  )
+  meta = dict(kind=kind, groups=list(groups), episodes_per_group=episodes, attempts_per_group=attempts,
+              noise_cm=noise_cm, seed=seed, backend=backend, command=command)
   if bank is not None:
     meta.update(start_bank=start_bank, played_start_fraction=played_start_fraction)
   if apart_start_fraction > 0:
     meta.update(apart_start_fraction=apart_start_fraction)
+  return pack(rows, episode_group, obs_dtype, meta)
+
+
+def add_episode(rows: dict, out: dict, i: int) -> None:
+  """Appends episode i of a recorded rollout (experts_rollout.make_rollout) to `rows`."""
+  n = int(out["length"][i])
+  for name, key in (("obs", "obs"), ("actions", "action"), ("subtask", "pointer"), ("manip", "manip")):
+    rows.setdefault(name, []).append(out[key][:n, i])
+  rows.setdefault("episode_start", []).append(np.arange(n) == 0)
+
+
+def pack(rows: dict, episode_group: Sequence[int], obs_dtype: str, meta: dict) -> dict:
+  """The arrays `save` writes from per-episode rows {obs, actions, subtask, manip,
+  episode_start: [(L_e, ...)]} and each episode's group; meta_json: `meta` + format facts."""
+  import jax
+  import mujoco
+
+  from envs.lab.observation import OBS_LAYOUT, OBS_SIZE
+
+  cat = lambda k, dtype: np.concatenate(rows[k]).astype(dtype)  # noqa: E731
+  arrays = dict(obs=cat("obs", obs_dtype), actions=cat("actions", np.float32), subtask=cat("subtask", np.int8),
+                manip=cat("manip", np.int8), episode_start=cat("episode_start", bool),
+                episode_group=np.asarray(episode_group, np.int8))
+  arrays["chain"] = np.where(arrays["manip"] % 2 == 1, 1, 2).astype(np.int8)
+  meta = dict(meta, format_version=FORMAT_VERSION, obs_dtype=obs_dtype, obs_size=OBS_SIZE,
+              obs_layout={k: [v.start, v.stop] for k, v in OBS_LAYOUT.items()},
+              scene_sha256_16=_scene_hash(), mujoco=mujoco.__version__, jax=jax.__version__,
+              num_steps=int(arrays["obs"].shape[0]), num_episodes=len(episode_group))
   arrays["meta_json"] = np.array(json.dumps(meta, sort_keys=True))
   return arrays
 
