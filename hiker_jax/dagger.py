@@ -39,7 +39,6 @@ def label_rollouts(policy, subtasks: Sequence[int], episodes: int, noise_cm: flo
     from envs.lab import demos as lab_demos
     from envs.lab.experts import scripted_policy
     from envs.lab.experts_rollout import make_rollout
-    from envs.lab.observation import OBS_SIZE
 
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
@@ -51,10 +50,8 @@ def label_rollouts(policy, subtasks: Sequence[int], episodes: int, noise_cm: flo
         key = jax.random.fold_in(jax.random.fold_in(jax.random.PRNGKey(seed), s), int(round(noise_cm * 100)))
         out = jax.device_get(run(jax.random.split(key, episodes)))
         learner_success[str(s)] = float(np.mean(out["success"]))
-        valid = out["valid"].reshape(-1)
-        obs, label = out["obs"].reshape(-1, OBS_SIZE)[valid], out["action"].reshape(-1, 4)[valid]
-        own = np.concatenate([jax.device_get(driver(obs[i:i + 8192], label[i:i + 8192])) for i in range(0, len(obs), 8192)])
-        label_mse[str(s)] = np.mean(np.square(own - np.clip(label, -1, 1)), axis=0).round(5).tolist()
+        gap = np.square(out["driven"] - np.clip(out["action"], -1, 1))[out["valid"]]
+        label_mse[str(s)] = np.mean(gap, axis=0).round(5).tolist()
         for i in range(episodes):
             lab_demos.add_episode(rows, out, i)
             groups.append(s)
@@ -99,13 +96,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         p.error(f"--episodes must be >= 1, got {args.episodes}")
     if args.noise < 0:
         p.error(f"--noise must be >= 0 cm, got {args.noise}")
-    try:
-        policy = policy_io.load_policy(args.policy, checkpoint=args.checkpoint)
-    except policy_io.PolicyLoadError as e:
-        p.error(str(e))
-    subtasks = tuple(args.subtasks or policy.config.subtasks)
-    if any(s < 1 or s > 7 for s in subtasks):
-        p.error(f"--subtasks must be in 1..7, got {list(subtasks)}")
+    policy, subtasks = policy_io.load_for_cli(p, args.policy, args.checkpoint, args.subtasks)
     try:
         first = [lab_demos.load(path) for path in args.merge]
     except lab_demos.DemoFileError as e:

@@ -254,6 +254,19 @@ def load_policy(
     )
 
 
+def load_for_cli(parser, path: str, checkpoint: Optional[int], subtasks) -> tuple[Policy, tuple[int, ...]]:
+    """A CLI's --policy / --checkpoint / --subtasks: the policy and the manipulations (default:
+    its chain), or the parser's one-line error naming what is wrong."""
+    try:
+        policy = load_policy(path, checkpoint=checkpoint)
+    except PolicyLoadError as e:
+        parser.error(str(e))
+    subtasks = tuple(subtasks or policy.config.subtasks)
+    if any(s < 1 or s > 7 for s in subtasks):
+        parser.error(f"--subtasks must be in 1..7, got {list(subtasks)}")
+    return policy, subtasks
+
+
 def init_policy(config: configs.TrainConfig, observation_size: int, action_size: int, rng: jax.Array,
                 obs_stats: Optional[normalize.RunningStats] = None, source: str = "<initialised>") -> Policy:
     """A freshly initialised (untrained) policy of `config`: for tests, smoke runs and as

@@ -95,13 +95,7 @@ def main(argv=None) -> int:
         p.error(f"--noise must be >= 0 cm, got {args.noise}")
     if args.episodes <= 0:
         p.error(f"--episodes must be > 0, got {args.episodes}")
-    try:
-        policy = policy_io.load_policy(args.policy, checkpoint=args.checkpoint)
-    except policy_io.PolicyLoadError as e:
-        p.error(str(e))
-    subtasks = tuple(args.subtasks or policy.config.subtasks)
-    if any(s < 1 or s > 7 for s in subtasks):
-        p.error(f"--subtasks must be in 1..7, got {list(subtasks)}")
+    policy, subtasks = policy_io.load_for_cli(p, args.policy, args.checkpoint, args.subtasks)
     bank = None
     if args.start_bank and args.apart_starts:
         p.error("give --start-bank or --apart-starts, not both")

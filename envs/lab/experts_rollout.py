@@ -1,9 +1,9 @@
 """Batched expert rollouts: one jitted, vmapped lax.while_loop to the episode cap, with every
-world frozen from the step its episode ends (per-world done masking). Shared by the
-tests, the demonstration recorder (demos.py) and bench/experts.py; MJX or C MuJoCo.
+world frozen from the step its episode ends. Shared by the tests, demos.py, the DAgger
+labeller and bench/experts.py; MJX or C MuJoCo.
 
     run = make_rollout(env, scripted_policy(env), record=False)
-    out = run(keys)          # keys (n, 2) -> dict of arrays, see make_rollout
+    out = run(keys)        # keys (n, 2) -> dict of arrays, see make_rollout
 """
 from __future__ import annotations
 
@@ -32,9 +32,8 @@ def make_rollout(env, policy: ScriptedPolicy, steps: Optional[int] = None, recor
                  ) -> Callable[[jax.Array], dict]:
   """Returns run(keys (n, 2)) -> dict, jitted:
     success (n,) bool    the episode met its goal (env metrics["success"])
-    objective (n,) bool  skill episodes: the manipulation's objective was met at some step,
-                         whether or not the hand then got back to the start (long horizon:
-                         False)
+    objective (n,) bool  skill episodes: the objective was met at some step, the hand back
+                         at the start or not (long horizon: False)
     length (n,) int32    env steps until done (the cap if never done)
     subtask (n,) int32   info["subtask"] at reset (skill) / the case's first manipulation
   and with record=True, per step t < steps (time-major, zero past an episode's end):
@@ -44,6 +43,7 @@ def make_rollout(env, policy: ScriptedPolicy, steps: Optional[int] = None, recor
     pointer (T, n) int32           info["subtask"] of that step (long horizon: the scene's
                                    progress; skill episodes: the episode's subtask)
     valid (T, n) bool              t < length
+    driven (T, n, 4) float32       with a driver: the action it executed
   and with record_starts=True (long horizon; start_bank.py's played starts):
     start_qpos (n, 8, nq) float32  qpos at the first step the pointer reached m (row m)
     start_taken (n, 8) bool        row m was reached after the episode's first pointer
@@ -52,8 +52,7 @@ def make_rollout(env, policy: ScriptedPolicy, steps: Optional[int] = None, recor
   stops early once every world is done (same result as running to the cap).
   reset: keys (n, 2) -> batched start State (default vmap(env.reset)); env.step steps it.
   driver: driver(obs (n, OBS_SIZE), expert_action (n, 4)) -> the action executed (n, 4)
-  (default: the expert's). The expert still reads every state and its actions are what
-  `action` records: labels of the states another policy visits (DAgger)."""
+  (default: the expert's); `action` still records the expert's: labels (DAgger)."""
   steps = env.max_steps if steps is None else int(steps)
   reset = jax.vmap(env.reset) if reset is None else reset
   env_step = jax.vmap(env.step)
@@ -70,6 +69,8 @@ def make_rollout(env, policy: ScriptedPolicy, steps: Optional[int] = None, recor
                  action=jnp.zeros((steps, n, env.action_size), jnp.float32),
                  manip=jnp.zeros((steps, n), jnp.int32), pointer=jnp.zeros((steps, n), jnp.int32),
                  valid=jnp.zeros((steps, n), bool))
+      if driver is not None:
+        rec["driven"] = jnp.zeros_like(rec["action"])
     if record_starts:
       nq = state.pipeline_state.physics.view.qpos.shape[-1]
       rec = dict(rec or {}, start_qpos=jnp.zeros((n, 8, nq), jnp.float32),
@@ -83,7 +84,8 @@ def make_rollout(env, policy: ScriptedPolicy, steps: Optional[int] = None, recor
     def body(carry):
       t, state, es, done, success, length, rec = carry
       action, es_next, manip = act(state.obs, es)
-      nxt = env_step(state, action if driver is None else driver(state.obs, action))
+      executed = action if driver is None else driver(state.obs, action)
+      nxt = env_step(state, executed)
       keep = lambda old, new: jnp.where(done.reshape(done.shape + (1,) * (new.ndim - 1)), old, new)
       if record:
         live = ~done
@@ -92,6 +94,8 @@ def make_rollout(env, policy: ScriptedPolicy, steps: Optional[int] = None, recor
                    manip=rec["manip"].at[t].set(jnp.where(live, manip, 0)),
                    pointer=rec["pointer"].at[t].set(jnp.where(live, state.info["subtask"], 0)),
                    valid=rec["valid"].at[t].set(live))
+        if driver is not None:
+          rec["driven"] = rec["driven"].at[t].set(jnp.where(live[:, None], executed, 0.0))
       if record_starts:  # the first scene of each manipulation the pointer moves on to
         pointer = nxt.info["subtask"]
         moved = ~done & (pointer != state.info["subtask"])
