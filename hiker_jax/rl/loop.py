@@ -342,7 +342,7 @@ def train(
         state = init(jax.random.PRNGKey(config.seed))
         if config.bc_pretrain_steps > 0 and demos_device is not None:
             say(f"behaviour-cloning start: {config.bc_pretrain_steps} steps on "
-                f"{demos.num_steps} demonstration steps")
+                f"{len(demo_arrays.get('bc_obs', demo_arrays['obs']))} demonstration steps")
             state, pre = parallel.compile_pretrain(trainer, mesh)(state, demos_device)
             losses = np.asarray(jax.device_get(pre["bc_pretrain_loss"]))
             if not np.all(np.isfinite(losses)):
@@ -368,7 +368,7 @@ def train(
             f"({config.num_envs} worlds x {config.unroll_length}); the first one compiles."
             + (f" MJX physics at matmul precision {precision!r}." if precision else ""))
     started = time.perf_counter()
-    cap = getattr(env, "max_steps", 0) or 0  # episode cap in decisions (the lab: 800 / 2400)
+    cap = getattr(env, "max_steps", 0) or 0  # episode cap, decisions (lab: 800 / 2400)
     window = EpisodeWindow(math.ceil(cap / (config.unroll_length * config.log_every_iterations)), cap)
     try:
         for it in range(start, total_iterations):
