@@ -27,8 +27,9 @@ import numpy as np
 
 def label_rollouts(policy, subtasks: Sequence[int], episodes: int, noise_cm: float = 0.5, seed: int = 10,
                    backend: str = "mujoco", nthread: Optional[int] = None, obs_dtype: str = "float16",
-                   command: str = "") -> dict:
-    """`episodes` deterministic episodes of `policy` per subtask (placed starts), every state
+                   command: str = "", start_bank=None) -> dict:
+    """`episodes` deterministic episodes of `policy` per subtask (placed starts, or the played
+    scenes of start_bank: a start_bank.StartBank such as hierarchy_starts records), every state
     labelled by the expert: the arrays of envs.lab.demos, whose meta_json's "dagger" gives
     per subtask the skill's success on them (learner_success) and the mean squared gap of
     its own (clipped) actions to the labels per action dimension (label_mse)."""
@@ -45,7 +46,8 @@ def label_rollouts(policy, subtasks: Sequence[int], episodes: int, noise_cm: flo
     rows, groups, learner_success, label_mse = {}, [], {}, {}
     driver = jax.vmap(lambda obs, expert_action: jnp.clip(policy.mean(obs), -1.0, 1.0))
     for s in (int(s) for s in subtasks):
-        env = LabEnv(subtasks=(s,), noise_cm=noise_cm, backend=backend, nthread=nthread)
+        played = dict(start_bank=start_bank, played_start_fraction=1.0) if start_bank is not None else {}
+        env = LabEnv(subtasks=(s,), noise_cm=noise_cm, backend=backend, nthread=nthread, **played)
         run = make_rollout(env, scripted_policy(env), record=True, driver=driver)
         key = jax.random.fold_in(jax.random.fold_in(jax.random.PRNGKey(seed), s), int(round(noise_cm * 100)))
         out = jax.device_get(run(jax.random.split(key, episodes)))
@@ -57,6 +59,7 @@ def label_rollouts(policy, subtasks: Sequence[int], episodes: int, noise_cm: flo
             groups.append(s)
     meta = dict(kind="subtasks", groups=[int(s) for s in subtasks], episodes_per_group=episodes,
                 noise_cm=noise_cm, seed=seed, backend=backend, command=command,
+                played_starts=start_bank is not None,
                 dagger=dict(policy=policy.source, step=int(policy.step), learner_success=learner_success,
                             label_mse=label_mse))
     return lab_demos.pack(rows, groups, obs_dtype, meta)
@@ -90,6 +93,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     p.add_argument("--nthread", type=int, default=None, help="C MuJoCo threads (default: all cores)")
     p.add_argument("--with", dest="merge", nargs="*", default=[], metavar="DEMOS",
                    help="demo files whose rows come first (the expert's, earlier rounds)")
+    p.add_argument("--start-bank", default=None, metavar="FILE",
+                   help="learner episodes start from this bank's played scenes (hiker_jax.hierarchy_starts)")
     p.add_argument("--out", required=True, help="output .npz")
     args = p.parse_args(argv)
     if args.episodes < 1:
@@ -97,6 +102,17 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     if args.noise < 0:
         p.error(f"--noise must be >= 0 cm, got {args.noise}")
     policy, subtasks = policy_io.load_for_cli(p, args.policy, args.checkpoint, args.subtasks)
+    bank = None
+    if args.start_bank:
+        from envs.lab.start_bank import StartBank, StartBankError
+
+        try:
+            bank = StartBank.load(args.start_bank)
+        except StartBankError as e:
+            p.error(str(e))
+        none = [s for s in subtasks if bank.counts().get(s, 0) == 0]
+        if none:
+            p.error(f"{args.start_bank} has no played starts of manipulation(s) {none}; pick --subtasks")
     try:
         first = [lab_demos.load(path) for path in args.merge]
     except lab_demos.DemoFileError as e:
@@ -104,7 +120,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     started = time.perf_counter()
     command = "python -m hiker_jax.dagger " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
     arrays = label_rollouts(policy, subtasks, args.episodes, args.noise, args.seed, nthread=args.nthread,
-                            command=command)
+                            command=command, start_bank=bank)
     info = json.loads(str(arrays["meta_json"]))["dagger"]
     if first:
         arrays = merge(first, arrays)

@@ -76,6 +76,9 @@ def test_cli_errors_name_the_problem(capsys):
     with pytest.raises(SystemExit):
         dagger.main(["--policy", "hiker_jax/checkpoints/hiker/skill2", "--episodes", "0", "--out", "x.npz"])
     assert "--episodes" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        dagger.main(["--policy", "hiker_jax/checkpoints/hiker/skill2", "--start-bank", "no/bank.npz", "--out", "x.npz"])
+    assert "no/bank.npz" in capsys.readouterr().err
 
 
 def test_label_gap_is_measured_against_the_learners_own_actions(idle_labels):

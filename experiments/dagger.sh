@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# DAgger by behaviour cloning alone for one skill chain (RESULTS.md, "Skill model 2's
+# fine-tune", the DAgger paragraphs): round 0 fits a fresh 3 x 64 DyKAN actor on the
+# expert's episodes (20,000 BC steps; the one PPO iteration after it leaves the actor
+# alone: critic warm-up), each round K labels the last actor's own 100 episodes per
+# manipulation with the scripted expert and refits a fresh actor on all rows so far.
+#   bash experiments/dagger.sh CHAIN [ROUNDS] [OUTDIR]     (CHAIN 1 or 2; default 4 rounds)
+# C MuJoCo on the 2-core CPU: ~10 minutes a round. Then refit the planner over the exports:
+#   python train.py --config planner --set init_from=hiker_jax/checkpoints/hiker/planner \
+#     bc_pretrain_steps=0 skill_runs=OUTDIR1/export,OUTDIR2/export ...
+set -euo pipefail
+chain="${1:?usage: experiments/dagger.sh CHAIN [ROUNDS] [OUTDIR]}"; rounds="${2:-4}"; dir="${3:-runs/dagger$chain}"
+case "$chain" in 1|2) ;; *) echo "CHAIN must be 1 or 2, got $chain" >&2; exit 2;; esac
+demos="${DEMOS:-runs/demos/chain${chain}_200.npz}"
+if [ "$chain" = 1 ]; then subtasks="1 3 5 7"; else subtasks="2 4 6"; fi
+[ -f "$demos" ] || python -m envs.lab.demos --subtasks $subtasks --episodes 200 --noise 0.5 --seed 1 --out "$demos"
+mkdir -p "$dir"
+fit() {  # fit ROUND [BC_DEMOS]
+  [ -d "$dir/r$1" ] || python train.py --config "skill$chain" --out "$dir/r$1" --no-progress --set backend=mujoco \
+    num_envs=512 hidden=64,64,64 bc_pretrain_steps=20000 bc_strength=1.0 bc_steps=4000000 init_log_std=-2.0 \
+    critic_warmup_iterations=10 freeze_obs_stats=true total_env_steps=5120 demos="$demos" ${2:+bc_demos=$2} \
+    > "$dir/r$1.log" 2>&1
+  python -m hiker_jax.skill_eval --policy "$dir/r$1" --episodes 30 --noise 0.5 --seed 1 | tail -2
+}
+fit 0
+prev="$demos"
+for k in $(seq 1 "$rounds"); do
+  [ -f "$dir/d$k.npz" ] || python -m hiker_jax.dagger --policy "$dir/r$((k - 1))" --episodes 100 --noise 0.5 \
+    --seed $((9 + k)) --with "$prev" --out "$dir/d$k.npz" | tail -1 | cut -c1-160
+  fit "$k" "$dir/d$k.npz"
+  prev="$dir/d$k.npz"
+done
+python -m hiker_jax.policy_io --run "$dir/r$rounds" --out "$dir/export"
