@@ -16,7 +16,7 @@ from hiker_jax import dagger
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class IdlePolicy:
-    """A learner that never moves the hand."""
+    """A learner that never moves."""
 
     source: str = "idle"
     step: int = 0
@@ -42,14 +42,14 @@ def test_the_driver_acts_and_the_expert_labels():
     button = OBS_LAYOUT["button"].start
     hand_moved = lambda out: np.abs(out["obs"][-1, :, button:button + 3] - out["obs"][0, :, button:button + 3]).max()  # noqa: E731
     assert hand_moved(idle) < 1e-3 < hand_moved(expert)
-    assert np.abs(idle["action"][1:]).max() > 0.1  # the labels still say go
+    assert np.abs(idle["action"][1:]).max() > 0.1  # labels still say go
 
 
 def test_every_learner_episode_is_kept_with_expert_labels(idle_labels):
     env = LabEnv(subtasks=(7,), noise_cm=0.0, backend="mujoco", nthread=1)
     meta = lab_demos.json.loads(str(idle_labels["meta_json"]))
-    assert meta["dagger"]["learner_success"] == {"7": 0.0}  # an idle hand never presses it
-    assert idle_labels["obs"].shape[0] == 2 * env.max_steps  # failed episodes run to the cap and stay
+    assert meta["dagger"]["learner_success"] == {"7": 0.0}  # idle never presses it
+    assert idle_labels["obs"].shape[0] == 2 * env.max_steps  # failures run to the cap, kept
     assert int(idle_labels["episode_start"].sum()) == 2 and idle_labels["episode_start"][env.max_steps]
     assert set(idle_labels["manip"].tolist()) == {7} and set(idle_labels["chain"].tolist()) == {1}
     first = jax.device_get(make_rollout(env, scripted_policy(env), steps=1, record=True)(
@@ -70,15 +70,12 @@ def test_merged_file_loads_with_the_expert_rows_first(idle_labels, tmp_path):
 
 
 def test_cli_errors_name_the_problem(capsys):
-    with pytest.raises(SystemExit):
-        dagger.main(["--policy", "no/such/dir", "--out", "x.npz"])
-    assert "no/such/dir" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        dagger.main(["--policy", "hiker_jax/checkpoints/hiker/skill2", "--episodes", "0", "--out", "x.npz"])
-    assert "--episodes" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        dagger.main(["--policy", "hiker_jax/checkpoints/hiker/skill2", "--start-bank", "no/bank.npz", "--out", "x.npz"])
-    assert "no/bank.npz" in capsys.readouterr().err
+    skill = ["--policy", "hiker_jax/checkpoints/hiker/skill2"]
+    for args, named in ((["--policy", "no/dir"], "no/dir"), (skill + ["--episodes", "0"], "--episodes"),
+                        (skill + ["--start-bank", "nb.npz"], "nb.npz")):
+        with pytest.raises(SystemExit):
+            dagger.main(args + ["--out", "x.npz"])
+        assert named in capsys.readouterr().err
 
 
 def test_label_gap_is_measured_against_the_learners_own_actions(idle_labels):
