@@ -104,15 +104,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     policy, subtasks = policy_io.load_for_cli(p, args.policy, args.checkpoint, args.subtasks)
     bank = None
     if args.start_bank:
-        from envs.lab.start_bank import StartBank, StartBankError
+        from envs.lab import start_bank
 
-        try:
-            bank = StartBank.load(args.start_bank)
-        except StartBankError as e:
-            p.error(str(e))
-        none = [s for s in subtasks if bank.counts().get(s, 0) == 0]
-        if none:
-            p.error(f"{args.start_bank} has no played starts of manipulation(s) {none}; pick --subtasks")
+        bank, subtasks = start_bank.load_for_cli(p, args.start_bank, subtasks, leave_out_missing=False)
     try:
         first = [lab_demos.load(path) for path in args.merge]
     except lab_demos.DemoFileError as e:

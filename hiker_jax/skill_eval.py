@@ -100,18 +100,9 @@ def main(argv=None) -> int:
     if args.start_bank and args.apart_starts:
         p.error("give --start-bank or --apart-starts, not both")
     if args.start_bank:
-        from envs.lab.start_bank import StartBank, StartBankError
+        from envs.lab import start_bank
 
-        try:
-            bank = StartBank.load(args.start_bank)
-        except StartBankError as e:
-            p.error(str(e))
-        none = [s for s in subtasks if bank.counts().get(s, 0) == 0]
-        if none:
-            print(f"no played starts of manipulation(s) {none} in {args.start_bank}: left out")
-        subtasks = tuple(s for s in subtasks if s not in none)
-        if not subtasks:
-            p.error(f"{args.start_bank} has no played starts of the manipulations asked for")
+        bank, subtasks = start_bank.load_for_cli(p, args.start_bank, subtasks)
     backend = args.backend if args.backend != "auto" else ("mjx" if jax.default_backend() != "cpu" else "mujoco")
     results = {}
     starts = (f"played starts from {args.start_bank}" if bank is not None

@@ -136,6 +136,26 @@ def record(env, episodes: int, key: jax.Array, noise_levels: Sequence[float] = (
                    home=out["start_home"][worlds].astype(np.float32), subtask=manip.astype(np.int32))
 
 
+def load_for_cli(p: argparse.ArgumentParser, path: str, subtasks: Sequence[int],
+                 leave_out_missing: bool = True) -> tuple:
+  """(StartBank, subtasks) for a CLI's --start-bank: a missing or malformed file is p.error
+  naming it; manipulations without played starts are left out with a message
+  (leave_out_missing) or are an error."""
+  try:
+    bank = StartBank.load(path)
+  except StartBankError as e:
+    p.error(str(e))
+  none = [s for s in subtasks if bank.counts().get(s, 0) == 0]
+  if none and not leave_out_missing:
+    p.error(f"{path} has no played starts of manipulation(s) {none}; pick --subtasks")
+  if none:
+    print(f"no played starts of manipulation(s) {none} in {path}: left out")
+  subtasks = tuple(s for s in subtasks if s not in none)
+  if not subtasks:
+    p.error(f"{path} has no played starts of the manipulations asked for")
+  return bank, subtasks
+
+
 def recording_parser(prog: str, description: str) -> argparse.ArgumentParser:
   """The arguments of every bank recorder (this module's and hiker_jax.hierarchy_starts):
   --cases --episodes --noise --backend --seed --out; parse with parse_recording_args."""
