@@ -5,7 +5,7 @@
 # alone: critic warm-up), each round K labels the last actor's own 100 episodes per
 # manipulation with the scripted expert and refits a fresh actor on all rows so far.
 #   bash experiments/dagger.sh CHAIN [ROUNDS] [OUTDIR]     (CHAIN 1 or 2; default 4 rounds)
-# C MuJoCo on the 2-core CPU: ~10 minutes a round. Then refit the planner over the exports:
+# C MuJoCo on the 2-core CPU: ~12 minutes a round (chain 1, 2026-12-21). Then refit the planner over the exports:
 #   python train.py --config planner --set init_from=hiker_jax/checkpoints/hiker/planner \
 #     bc_pretrain_steps=0 skill_runs=OUTDIR1/export,OUTDIR2/export ...
 set -euo pipefail
