@@ -4,6 +4,7 @@
 # expert's episodes (20,000 BC steps; the one PPO iteration after it leaves the actor
 # alone: critic warm-up), each round K labels the last actor's own 100 episodes per
 # manipulation with the scripted expert and refits a fresh actor on all rows so far.
+# (Recorded runs: chain 1 as here; chain 2's round 0 was the 3 x 16 BC start. RESULTS.md.)
 #   bash experiments/dagger.sh CHAIN [ROUNDS] [OUTDIR]     (CHAIN 1 or 2; default 4 rounds)
 # C MuJoCo on the 2-core CPU: ~12 minutes a round (chain 1, 2026-12-21). Then refit the planner over the exports:
 #   python train.py --config planner --set init_from=hiker_jax/checkpoints/hiker/planner \
