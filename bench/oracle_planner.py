@@ -1,4 +1,4 @@
-"""Diagnostic: the shipped HIKER skills under an oracle planner.
+"""Diagnostic: the shipped HIKER skills under an oracle planner (hiker_jax/oracle.py).
 
 The oracle mixes with the weights the planner's demonstrations label: the skill whose
 chain owns the scene's current manipulation (state.info["subtask"], the true progress
@@ -22,41 +22,7 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
 from hiker_jax import evaluation, hierarchy  # noqa: E402
-
-
-def chain_outputs(chain):
-    """(N,) skill model 1 or 2 -> (N, 2) planner outputs: +1 for it, -1 for the other."""
-    one = (chain == 1).astype(jnp.float32)
-    return jnp.stack([2.0 * one - 1.0, 1.0 - 2.0 * one], axis=-1)
-
-
-def oracle_action(state):
-    """(N,) pointer -> (N, 2) planner outputs selecting the chain that owns it."""
-    return chain_outputs(hierarchy.chain_of(jnp.asarray(state.info["subtask"])))
-
-
-def return_aware_actor(lab) -> "evaluation.Actor":
-    """The oracle with a later handover: after manipulation k is done, keep k's skill until
-    the grip is back within the skill episodes' return radius of the start (what the skill
-    was trained to finish with), then hand over to the pointer's skill. Memory: (previous
-    pointer (N,), handing-over flag (N,), owning chain (N,))."""
-    radius = lab.thresholds.return_radius
-
-    def init(state):
-        pointer = jnp.asarray(state.info["subtask"], jnp.int32)
-        return pointer, jnp.zeros(pointer.shape, bool), hierarchy.chain_of(pointer).astype(jnp.int32)
-
-    def act(state, memory, key):
-        prev, pending, owner = memory
-        pointer = jnp.asarray(state.info["subtask"], jnp.int32)
-        grip = jax.vmap(lambda s: lab.facts(s).grip)(state)
-        home = jnp.linalg.norm(grip - state.pipeline_state.episode.start, axis=-1) <= radius
-        moved = pointer != prev
-        pending = (pending | moved) & ~(home & ~moved)  # a move starts a handover; home ends it
-        owner = jnp.where(pending, jnp.where(moved, hierarchy.chain_of(prev), owner), hierarchy.chain_of(pointer))
-        return chain_outputs(owner), (pointer, pending, owner.astype(jnp.int32))
-
-    return evaluation.Actor(init=init, act=act)
+from hiker_jax.oracle import pointer_action, return_aware_actor  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -75,7 +41,7 @@ def main(argv=None) -> int:
     h = evaluation.load_method("hiker", args.checkpoint)
     # sanity: the oracle labels agree with the planner's behaviour-cloning targets
     labels = jnp.arange(1, 8)
-    assert (oracle_action(type("S", (), {"info": {"subtask": labels}})())
+    assert (pointer_action(type("S", (), {"info": {"subtask": labels}})())
             == hierarchy.planner_targets(labels, "hiker")).all()
     worlds = evaluation.DEFAULT_WORLDS["cpu" if backend == "mujoco" else "accelerator"]
     print(f"HIKER skills ({args.checkpoint}) under the oracle planner (handover: {args.handover}), "
@@ -85,7 +51,7 @@ def main(argv=None) -> int:
         lab = LabEnv(case=args.cases[0], noise_cm=noise, backend=backend)
         mixed = hierarchy.MixedSkillEnv(lab, h.skills, "hiker")
         actor = (return_aware_actor(lab) if args.handover == "return"
-                 else evaluation.Actor.stateless(lambda state, key: oracle_action(state)))
+                 else evaluation.Actor.stateless(lambda state, key: pointer_action(state)))
         keys, cell = evaluation.episode_keys(args.seed, args.cases, noise, args.episodes)
         cases = jnp.asarray(args.cases, jnp.int32)
         runner = evaluation.make_pool_runner(mixed, actor, lambda key, j: lab.reset_to(key, case=cases[j]),

@@ -50,6 +50,9 @@ class TrainConfig:
     cases: tuple[int, ...] = ()  # long-horizon cases drawn per episode (planners)
     skill_runs: tuple[str, ...] = ()  # frozen skills' run dirs, in the planner's output order
     skill_network: str = ""  # actor network the skills must have ("" = any)
+    # The planner also sees its previous step's mixing weights (K,), uniform at a reset:
+    # a one-step memory (not in the paper; hiker_jax/hierarchy.py, MixedSkillEnv).
+    planner_memory: bool = False
     # --- networks (names from hiker_jax.nn.registry.NAMES) -----------------------------
     actor_network: str = "dykan"
     critic_network: str = "dykan"
@@ -318,6 +321,8 @@ def validate(config: TrainConfig) -> None:
             raise ConfigError(
                 f"{key}={getattr(config, key)!r} is unknown; valid: {', '.join(registry.NAMES)}"
             )
+    if config.planner_memory and not config.mixing:
+        raise ConfigError("planner_memory=true is for planner configs (mixing set); this is a skill config")
     if config.mixing or config.cases or config.skill_runs:
         if config.mixing not in MIXINGS:
             raise ConfigError(f"mixing={config.mixing!r} with cases/skill_runs set; valid: {', '.join(MIXINGS)}")

@@ -359,11 +359,19 @@ def method_actor(method: str, env, hierarchy=None) -> tuple[object, Actor]:
 
         return env, Actor(init=jax.vmap(expert.init), act=act)
     if method in ("hiker", "roman"):
-        from hiker_jax.hierarchy import MixedSkillEnv
+        from hiker_jax import hierarchy as hierarchy_lib
 
-        mixed = MixedSkillEnv(env, hierarchy.skills, hierarchy.mixing)
+        mixed = hierarchy_lib.MixedSkillEnv(env, hierarchy.skills, hierarchy.mixing)
         planner = hierarchy.planner
-        return mixed, Actor.stateless(lambda state, key: planner.mean(state.obs))
+        if not hierarchy.memory:
+            return mixed, Actor.stateless(lambda state, key: planner.mean(state.obs))
+        k = len(hierarchy.skills)
+
+        def act(state, previous, key):  # memory: the weights the previous step executed
+            out = planner.mean(hierarchy_lib.planner_input(state.obs, previous))
+            return out, hierarchy_lib.weights(hierarchy.mixing, jnp.clip(out, -1.0, 1.0))
+
+        return mixed, Actor(init=lambda state: hierarchy_lib.initial_weights(state.obs.shape[:-1], k), act=act)
     raise ValueError(f"unknown method {method!r}; valid: {', '.join(METHODS)}")
 
 

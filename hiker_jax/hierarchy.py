@@ -105,6 +105,16 @@ def mix_actions(weights_: jax.Array, actions: jax.Array) -> jax.Array:
     return jnp.einsum("...k,...ka->...a", weights_, actions)
 
 
+def initial_weights(batch_shape: tuple, k: int) -> jax.Array:
+    """A memory planner's previous weights at a reset: uniform, (*batch_shape, k)."""
+    return jnp.full(tuple(batch_shape) + (k,), 1.0 / k, jnp.float32)
+
+
+def planner_input(obs: jax.Array, previous_weights: jax.Array) -> jax.Array:
+    """A memory planner's input: S (..., D) and its previous step's weights (..., K)."""
+    return jnp.concatenate([obs, previous_weights.astype(obs.dtype)], axis=-1)
+
+
 def planner_targets(subtask: np.ndarray, mixing: str) -> np.ndarray:
     """Behaviour-cloning targets of the planner for labelled states, (N,) -> (N, K) float32.
 
@@ -130,30 +140,50 @@ class MixedSkillEnv(Wrapper):
     planner's output order. Each skill's action is clipped to the action range [-1, 1]
     (what it was trained to act with) before mixing, so the mix stays in range.
     observation = the lab's state S; state, reward, done, info and metrics are the lab's.
+    memory=True (config.planner_memory): observation = [S, the weights the previous step
+    executed] (D + K,), uniform after a reset, so the planner can tell "still finishing the
+    last manipulation" from "starting the next" where S alone looks the same. The memory
+    lives in the observation, so resets (rollout.step_with_fresh_reset) restore it.
     """
 
-    def __init__(self, env: Env, skills: Sequence, mixing: str):
+    def __init__(self, env: Env, skills: Sequence, mixing: str, memory: bool = False):
         super().__init__(env)
         _check_mixing(mixing)
         if len(skills) != NUM_SKILLS[mixing]:
             raise ValueError(f"mixing {mixing!r} needs {NUM_SKILLS[mixing]} skills, got {len(skills)}")
         self.skills = tuple(skills)
         self.mixing = mixing
+        self.memory = bool(memory)
 
     @property
     def action_size(self) -> int:
         return len(self.skills)
+
+    @property
+    def observation_size(self) -> int:
+        return self.env.observation_size + (len(self.skills) if self.memory else 0)
 
     def skill_actions(self, obs: jax.Array) -> jax.Array:
         """(..., D) -> (..., K, 4): every skill's deterministic action, clipped to [-1, 1]."""
         return jnp.stack([jnp.clip(s.mean(obs), -1.0, 1.0) for s in self.skills], axis=-2)
 
     def mixed_action(self, obs: jax.Array, planner_action: jax.Array) -> jax.Array:
+        """S (..., D) and the planner's outputs (..., K) -> the executed action (..., 4)."""
         w = weights(self.mixing, jnp.clip(planner_action, -1.0, 1.0))
         return mix_actions(w, self.skill_actions(obs))
 
+    def reset(self, rng: jax.Array) -> State:
+        state = self.env.reset(rng)
+        if not self.memory:
+            return state
+        return state.replace(obs=planner_input(state.obs, initial_weights(state.obs.shape[:-1], len(self.skills))))
+
     def step(self, state: State, action: jax.Array) -> State:
-        return self.env.step(state, self.mixed_action(state.obs, action))
+        if not self.memory:
+            return self.env.step(state, self.mixed_action(state.obs, action))
+        lab_state = state.replace(obs=state.obs[..., :self.env.observation_size])
+        nxt = self.env.step(lab_state, self.mixed_action(lab_state.obs, action))
+        return nxt.replace(obs=planner_input(nxt.obs, weights(self.mixing, jnp.clip(action, -1.0, 1.0))))
 
 
 def check_cases(cases: Sequence[int]) -> tuple[int, ...]:
@@ -204,7 +234,7 @@ def make_planner_env(config: configs.TrainConfig) -> MixedSkillEnv:
     """The planner's training environment: long-horizon episodes over config.cases, with the
     frozen skills of config.skill_runs mixed by config.mixing."""
     lab = make_long_horizon_env(config.cases, config.noise_cm, config.backend, config.robot)
-    return MixedSkillEnv(lab, load_skills(config, lab.observation_size), config.mixing)
+    return MixedSkillEnv(lab, load_skills(config, lab.observation_size), config.mixing, config.planner_memory)
 
 
 def load_planner_demos(config: configs.TrainConfig):
@@ -228,12 +258,26 @@ def load_planner_demos(config: configs.TrainConfig):
             f"{path} holds {data.meta.get('kind')!r} demonstrations; the planner needs long-horizon ones "
             f"(kind 'cases'): {planner_demos_command(path)}")
     manip = np.asarray(data.manip, np.int32)
+    obs, targets = np.asarray(data.obs, np.float32), planner_targets(manip, config.mixing)
+    if config.planner_memory:
+        obs = np.concatenate([obs, previous_target_weights(targets, data.episode_start, config.mixing)], axis=1)
     return Demonstrations(
-        obs=np.asarray(data.obs, np.float32),
-        actions=planner_targets(manip, config.mixing),
+        obs=obs,
+        actions=targets,
         subtask=manip,
         episode_start=np.asarray(data.episode_start, bool),
     )
+
+
+def previous_target_weights(targets: np.ndarray, episode_start: np.ndarray, mixing: str) -> np.ndarray:
+    """A memory planner's previous weights along labelled episodes (teacher forcing): the
+    weights of the previous row's BC target, uniform at each episode's first row.
+    targets (N, K), episode_start (N,) bool -> (N, K) float32."""
+    k = targets.shape[1]
+    previous = np.asarray(weights(mixing, jnp.asarray(targets)), np.float32)
+    previous = np.concatenate([np.full((1, k), 1.0 / k, np.float32), previous[:-1]])
+    previous[np.asarray(episode_start, bool)] = 1.0 / k
+    return previous
 
 
 def planner_demos_command(path: str) -> str:

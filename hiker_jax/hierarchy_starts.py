@@ -34,6 +34,8 @@ def record_hierarchy(method: str, episodes: int, key: jax.Array, noise_levels: S
     if method not in ("hiker", "roman"):
         raise ValueError(f"method must be hiker or roman, got {method!r}")
     hierarchy = evaluation.load_method(method, checkpoint)
+    if hierarchy.memory:  # start_bank.record drives a memoryless policy
+        raise ValueError(f"{hierarchy.source}: a memory planner (planner_memory) cannot record a start bank yet")
     lab = make_long_horizon_env(cases, noise_cm=float(noise_levels[0]), backend=backend)
     mixed = MixedSkillEnv(lab, hierarchy.skills, hierarchy.mixing)
     return start_bank.record(lab, episodes, key, noise_levels, successful_only=False,
@@ -53,7 +55,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     try:
         bank = record_hierarchy(a.method, a.episodes, jax.random.PRNGKey(a.seed), a.noise, a.cases, a.backend,
                                 a.checkpoint)
-    except policy_io.PolicyLoadError as e:
+    except (policy_io.PolicyLoadError, ValueError) as e:
         p.error(str(e))
     start_bank.save_recorded(bank, a, prog, argv, time.perf_counter() - t0, method=a.method, checkpoint=a.checkpoint)
     return 0

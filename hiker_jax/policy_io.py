@@ -364,10 +364,16 @@ class Hierarchy:
     mixing: str
     source: str
 
+    @property
+    def memory(self) -> bool:
+        """The planner also reads its previous weights (configs.TrainConfig.planner_memory)."""
+        return bool(self.planner.config.planner_memory)
+
 
 def load_hierarchy(path: str, *, observation_size: Optional[int] = None, train_hint: str = "") -> Hierarchy:
     """DIR/planner + DIR/skill1..K (exported), or a planner run directory (skills from its
-    config.skill_runs). Every part is checked as in `load_policy`."""
+    config.skill_runs). Every part is checked as in `load_policy`; observation_size: the
+    lab's S, which the skills read (a memory planner reads S and its K previous weights)."""
     from hiker_jax import hierarchy
 
     hint = f"; make it with: {train_hint}" if train_hint else ""
@@ -376,10 +382,10 @@ def load_hierarchy(path: str, *, observation_size: Optional[int] = None, train_h
     exported = os.path.isdir(os.path.join(path, "planner"))
     if exported:
         planner_dir = os.path.join(path, "planner")
-        planner = load_policy(planner_dir, observation_size=observation_size, train_hint=train_hint)
+        planner = load_policy(planner_dir, train_hint=train_hint)
         skill_dirs = [os.path.join(path, f"skill{k}") for k in range(1, len(planner.config.skill_runs) + 1)]
     elif os.path.exists(os.path.join(path, "config.json")):
-        planner = load_policy(path, observation_size=observation_size, train_hint=train_hint)
+        planner = load_policy(path, train_hint=train_hint)
         skill_dirs = list(planner.config.skill_runs)
     else:
         raise PolicyLoadError(f"{path}: no hierarchy here (neither planner/ nor a planner run's config.json){hint}")
@@ -393,7 +399,10 @@ def load_hierarchy(path: str, *, observation_size: Optional[int] = None, train_h
         raise PolicyLoadError(
             f"{planner.source}: {planner.action_size} planner outputs and {len(skill_dirs)} skills; "
             f"mixing {mixing!r} needs {len(expected)}")
-    obs_size = planner.observation_size
+    obs_size = planner.observation_size - (len(expected) if planner.config.planner_memory else 0)
+    if observation_size is not None and obs_size != observation_size:
+        raise PolicyLoadError(f"{planner.source}: the planner reads a state of size {obs_size}, "
+                              f"expected {observation_size} (the lab's state S)")
     skills = tuple(
         load_policy(d, observation_size=obs_size, action_size=4, subtasks=expected[k],
                     network=planner.config.skill_network or None,

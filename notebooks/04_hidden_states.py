@@ -4,17 +4,17 @@
 # The paper (section V-B) collects the states of the first DyKAN hidden layer of the
 # actor, the r_e critic and the r_i critic while a skill runs, 20,000 per manipulation,
 # and maps them to 2-D with t-SNE: the manipulations form separate clusters, although
-# no subtask id is in S -- the skill tells its manipulations apart from the state alone.
+# no subtask id is in S.
 #
 # Here: each skill in `RUNS` plays skill episodes of each of its manipulations (its mean
-# action, as the planner runs it; C MuJoCo on a CPU, MJX on an accelerator), the states S
+# action, as the planner runs it; C MuJoCo on CPU, MJX on an accelerator), the states S
 # it meets are kept per manipulation, normalised as in its training, and passed through
-# each network's first hidden layer; t-SNE (scikit-learn) maps those to 2-D.
+# each network's first hidden layer; t-SNE (scikit-learn) maps them to 2-D.
 #
 # The shipped skills (`hiker_jax/checkpoints/hiker/skill1`, `skill2`) are exported
 # policies: they hold the actor only. The critics live in a training run's checkpoint
 # (`RUN/checkpoints/<iteration>/`): set `HIKER_NB_RUNS` to run directories (separated
-# by `:`) to draw their columns too.
+# by `:`) to draw them too.
 
 # %%
 import os
@@ -28,7 +28,7 @@ RUNS = os.environ.get("HIKER_NB_RUNS", os.pathsep.join(
 ACCELERATOR = jax.default_backend() != "cpu"
 BACKEND = "mjx" if ACCELERATOR else "mujoco"
 # The paper's 20,000 states per manipulation where there is an accelerator to collect them;
-# t-SNE of tens of thousands of points takes a while on a CPU (scikit-learn is CPU only).
+# t-SNE of tens of thousands of points takes a while (scikit-learn is CPU only).
 SAMPLES = 60 if SMALL else (20_000 if ACCELERATOR else 1_000)
 WORLDS = 2 if SMALL else (256 if ACCELERATOR else 16)  # episodes per manipulation and round
 STEPS = 40 if SMALL else None  # decisions per episode (None: the episode cap)

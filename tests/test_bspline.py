@@ -1,4 +1,4 @@
-"""B-spline basis on a uniform grid: equals scipy, partition of unity, local form, jit/vmap/grad."""
+"""B-spline basis: scipy parity, sums to one, local form, jit/vmap/grad."""
 
 import jax
 import jax.numpy as jnp
@@ -32,7 +32,7 @@ def test_basis_equals_scipy_on_random_grids(order):
 
 
 def test_order_zero_equals_scipy_away_from_knots():
-    x = np.linspace(-1.05, 1.95, 31)  # never on a knot of step 0.2 from -1
+    x = np.linspace(-1.05, 1.95, 31)  # off the knots
     ours = np.asarray(bspline_basis(jnp.asarray(x, jnp.float32), -1.0, 0.2, 10, 0))
     np.testing.assert_allclose(ours, scipy_basis(x, -1.0, 0.2, 10, 0), atol=1e-6)
 
@@ -65,8 +65,8 @@ def test_jit_vmap_grad():
     f = jax.jit(lambda x: bspline_basis(x, -1.3, 0.1, 26, 3))
     x = jnp.linspace(-0.9, 0.9, 64)
     np.testing.assert_allclose(np.asarray(jax.vmap(f)(x[:, None])[:, 0]), np.asarray(f(x)), atol=1e-7)
-    # Inside the grid the sum is constant, so its derivative vanishes; a single basis has
-    # the analytic derivative of the cardinal cubic.
+    # Inside the grid the sum is constant (zero derivative); one basis has the cardinal
+    # cubic's derivative.
     grad_sum = jax.vmap(jax.grad(lambda s: f(s).sum()))(x)
     np.testing.assert_allclose(np.asarray(grad_sum), 0.0, atol=1e-3)
     knots = -1.3 + (10 + np.arange(5)) * 0.1

@@ -6,6 +6,7 @@ import gzip
 import importlib.util
 import json
 import os
+import shutil
 
 import jax
 import jax.numpy as jnp
@@ -109,6 +110,30 @@ def test_evaluate_writes_table_json_and_heatmap(planner_run, tmp_path, capsys):
     assert cells["expert"]["successes"] >= 1
     with open(png, "rb") as f:
         assert f.read(8) == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_memory_planner_is_fed_its_previous_weights_in_evaluation(planner_run, tmp_path):
+    """A hierarchy whose planner reads [S, previous weights] (planner_memory) loads; its
+    evaluation actor starts from uniform weights and carries the executed ones."""
+    from envs.lab import LabEnv
+    from hiker_jax import evaluation
+
+    root, _ = planner_run
+    out = tmp_path / "memory"
+    config = dataclasses.replace(configs.get("planner"), planner_memory=True, hidden=(16,), skill_runs=("a", "b"))
+    policy_io.export_policy(policy_io.init_policy(config, OBS + 2, 2, jax.random.PRNGKey(3)), str(out / "planner"))
+    for k in (1, 2):
+        shutil.copytree(root / f"skill{k}", out / f"skill{k}")
+    h = policy_io.load_hierarchy(str(out), observation_size=OBS)
+    assert h.memory and h.planner.observation_size == OBS + 2 and h.skills[0].observation_size == OBS
+    lab = LabEnv(case=1, noise_cm=0.5, backend="mujoco")
+    _, actor = evaluation.method_actor("hiker", lab, h)
+    state = jax.vmap(lambda k: lab.reset_to(k, case=1))(jax.random.split(jax.random.PRNGKey(0), 2))
+    memory = actor.init(state)
+    np.testing.assert_array_equal(memory, np.full((2, 2), 0.5))
+    out1, memory1 = actor.act(state, memory, jax.random.PRNGKey(1))
+    np.testing.assert_allclose(out1, h.planner.mean(jnp.concatenate([state.obs, memory], -1)), atol=1e-6)
+    np.testing.assert_allclose(memory1, hierarchy.mixing_weights(jnp.clip(out1, -1, 1)), atol=1e-6)
 
 
 @pytest.mark.parametrize("argv, message", [

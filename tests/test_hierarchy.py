@@ -108,6 +108,24 @@ def test_mixed_skill_env_steps_with_the_weighted_skill_actions(mixing):
         hierarchy.MixedSkillEnv(toy, skills[:1], mixing)
 
 
+def test_a_memory_planner_sees_the_weights_its_previous_step_executed():
+    toy = ToyReachEnv(subtasks=(1, 3))
+    skills = [_AffineSkill(0.5, 0.0), _AffineSkill(-0.5, 0.2)]
+    plain, env = hierarchy.MixedSkillEnv(toy, skills, "hiker"), hierarchy.MixedSkillEnv(toy, skills, "hiker", memory=True)
+    d = toy.observation_size
+    assert env.observation_size == d + 2
+    state = env.reset(jax.random.PRNGKey(0))
+    np.testing.assert_array_equal(state.obs[d:], [0.5, 0.5])  # uniform after a reset
+    np.testing.assert_array_equal(state.obs[:d], plain.reset(jax.random.PRNGKey(0)).obs)
+    expected = plain.reset(jax.random.PRNGKey(0))
+    for action in ([0.3, -0.8], [-1.0, 1.0]):
+        action = jnp.asarray(action)
+        state, expected = jax.jit(env.step)(state, action), plain.step(expected, action)
+        np.testing.assert_allclose(state.obs[:d], expected.obs, atol=1e-6)  # the skills act on S alone
+        np.testing.assert_allclose(state.obs[d:], hierarchy.mixing_weights(action), atol=1e-6)
+        assert float(state.reward) == pytest.approx(float(expected.reward))
+
+
 def test_long_horizon_env_draws_a_case_per_episode():
     from envs.lab import LabEnv
 
@@ -235,6 +253,19 @@ def test_planner_demos_are_labelled_with_the_skill_of_each_manipulation(tmp_path
     config = dataclasses.replace(configs.get("planner"), demos=str(tmp_path / "chain1.npz"))
     with pytest.raises(ValueError, match="the planner needs long-horizon ones"):
         hierarchy.load_planner_demos(config)
+    # a memory planner's input: S and the weights of the previous step's target (teacher
+    # forcing), uniform at each episode's first step (rows 0 and 5)
+    config = dataclasses.replace(configs.get("planner"), demos=str(tmp_path / "planner.npz"), planner_memory=True)
+    demos = hierarchy.load_planner_demos(config)
+    assert demos.obs.shape == (10, OBS + 2)
+    want = np.asarray(hierarchy.mixing_weights(jnp.asarray(demos.actions)))  # each row's target
+    want = np.concatenate([[[0.5, 0.5]], want[:-1]])
+    want[5] = 0.5
+    np.testing.assert_allclose(demos.obs[:, OBS:], want, atol=1e-7)
+    assert demos.obs[1, OBS] > 0.99 and demos.obs[2, OBS + 1] > 0.99  # after manipulation 1, then 2
+    demos.check_compatible(OBS + 2, 2, config.subtasks)
+    with pytest.raises(configs.ConfigError, match="planner_memory=true is for planner configs"):
+        configs.with_overrides(configs.get("skill1"), dict(planner_memory=True))
     config = dataclasses.replace(configs.get("planner"), demos=str(tmp_path / "absent.npz"))
     with pytest.raises(FileNotFoundError, match="python -m envs.lab.demos --cases 1 2 3 4 5 6 7"):
         hierarchy.load_planner_demos(config)

@@ -11,7 +11,7 @@ Both forms are pure JAX (jit, vmap; MJX and C MuJoCo backends alike) and read no
 `state.obs`, the noisy state S of observation.py, plus the scene's static map (where the
 pads, the conveyor end, the drawer's and the door's axes are, the objects' sizes and
 masses), which a human demonstrator also knows. No pipeline_state, no true positions, no
-teleporting or welding: the expert acts through the same 4-d action as a policy.
+welding: the expert acts through the same 4-d action as a policy.
 
 How it works
   1. Estimate (`estimate`): S gives every target relative to the gripper. Three targets
@@ -22,32 +22,32 @@ How it works
      (gripper closed, the pads touching it or standing at its width, the object between
      them). The stateful form filters this estimate (`filtered`): the gripper moves by its
      noise-free velocity, a held object (and what rests on it) moves with the gripper,
-     others stay, and each position moves 0.3 of the way to its new measurement, which
+     others stay, and each position moves 0.3 of the way to its new measurement, that
      cuts the noise to ~0.42 of a single S (tolerances follow the remaining noise).
   2. Which manipulation: the one whose object the hand holds, else the first one of
      1..7 not done. The stateful form keeps that pointer monotone (ExpertState.pointer),
      so a noisy estimate of a finished manipulation cannot send the hand back to it, and
      remembers the manipulation the episode started with (ExpertState.start).
-  3. A waypoint machine per manipulation, written as a reactive rule on the estimate
-     (the phase is a function of S: holding or not, where the object is), gives a
+  3. A waypoint machine per manipulation, a reactive rule on the estimate (the phase
+     is a function of S: holding or not, where the object is), gives a
      target point, a gripper command, a speed limit and a feed-forward acceleration
      (the weight of a carried object, the push of a button).
   4. A feedback controller drives the hand to the target: desired velocity
-     kp * (target - grip) capped at vmax, and the acceleration that reaches it within
-     one decision given the hand's known linear drag (config.LabControl).
+     kp * (target - grip) capped at vmax, and the acceleration reaching it in one
+     decision given the hand's linear drag (config.LabControl).
   Skill episodes end with the return to the start ("home" in S, noise-free). Long-horizon
   episodes (LabEnv(case=c)) chain the manipulations and return home after the button.
 
 Limits of the stateless form: it infers the episode's own manipulation from the scene,
 so in a skill episode it returns home once the scene's next manipulation is not one of
 env.subtasks (right for the chains (1, 3, 5, 7), (2, 4, 6) and single subtasks; with all
-seven it would go on to the next one), and its "done" tests have no memory. Use the
-stateful form for demonstrations and evaluation.
+seven it would go on), and its "done" tests have no memory. Use the stateful form for
+demonstrations and evaluation.
 
 Push (6): the expert holds the rack's handle and slides the rack along the belt to the
-conveyor end (feed-forward: the rack's sliding friction, read from the model). A push with closed fingers on the handle's end
-(tasks.PUSH_OFFSET) is possible but laterally unstable: the rack yaws off the fingers
-(measured: 0 of 20 episodes with a feedback push on S at 0.5 cm noise).
+conveyor end (feed-forward: the rack's sliding friction). A push with closed fingers on
+the handle's end (tasks.PUSH_OFFSET) is laterally unstable: the rack yaws off the fingers
+(0 of 20 episodes with a feedback push on S at 0.5 cm noise).
 """
 from __future__ import annotations
 

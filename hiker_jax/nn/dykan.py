@@ -9,26 +9,24 @@ branch:
     C[q, p, j] = sum_r A[q, p, r] B[r, j]                low rank, r = ``rank``
 
 Static shapes, dynamic grid. B has a fixed number of columns ``max_basis`` (J_max). The
-knots are anchored once at initialisation, with the initial window of active basis
-functions in the middle of the buffer; growing the grid range only moves the integer
-window [lo, hi) outward, so existing basis functions never move and a newly activated
-column of B starts at exactly zero: expansion leaves the layer's output unchanged for
-inputs inside the old range. Inactive columns are masked (zero value, zero gradient).
+knots are anchored at initialisation, the initial window of active basis functions in
+the middle of the buffer; growing the range only moves the integer window [lo, hi)
+outward, so basis functions never move and a newly active column of B starts at exactly
+zero: expansion leaves the output unchanged for inputs inside the old range. Inactive columns are masked (zero value, zero gradient).
 
 Variable collections:
 - ``params`` (trainable): ``dyt`` {alpha, gamma, beta}, ``A`` (q, p, r), ``B`` (r, J_max),
   ``base_kernel`` (q, p), ``base_bias`` (p,). The base branch is frozen by default through
-  ``jax.lax.stop_gradient`` (it receives exactly zero gradient, so a plain optimiser needs
-  no masking; do not apply weight decay to it), ``train_base=True`` trains it.
-- ``grid`` (state, NOT trainable; give the optimiser only ``variables["params"]``): int32
+  ``jax.lax.stop_gradient`` (exactly zero gradient: a plain optimiser needs no mask; no
+  weight decay on it), ``train_base=True`` trains it.
+- ``grid`` (state, NOT trainable: the optimiser gets ``variables["params"]``): int32
   scalars ``lo``, ``hi`` (active window), ``merged_lo``, ``merged_hi`` (the merged matrix
   B of Algorithm 1; [lo, merged_lo) is the pending set B_b, [merged_hi, hi) the pending set
   B_f), ``step_thre``, ``merge_interval`` (step_incre), ``saturated`` (1 once the window
-  wanted to grow past the buffer), ``order``; float32 scalars ``grid_start`` (first knot)
-  and ``grid_step``.
+  hit the buffer's end), ``order``; float32 ``grid_start`` (first knot), ``grid_step``.
 
-``update_grid(variables, step)`` runs Algorithm 1 on every DyKAN layer found in
-``variables``; ``grid_stats(variables)`` returns scalars for the training log.
+``update_grid(variables, step)`` runs Algorithm 1 on every DyKAN layer in ``variables``;
+``grid_stats(variables)`` gives scalars for the training log.
 
 Without DyT (``use_dyt=False``, the paper's "DyKAN without DyT" ablation) there is no
 bound to read, so the layer keeps its initial grid range ``grid_range`` and clamps its
@@ -38,9 +36,9 @@ as the paper does for methods without DyT.
 Two numerically identical forward implementations (``impl``):
 - ``"dense"``: basis (N, q, J) -> contract with B -> (N, q, r) -> contract with A;
 - ``"local"``: only the order + 1 non-zero basis values per input are computed and the
-  matching columns of B are gathered from a small (J - k + 1, k + 1, r) table; the
-  forward pass never builds anything of size N x q x J, the backward pass builds the
-  dense basis once for d/dB (a custom VJP: no scatter-add, see ``_local_contract``).
+  matching columns of B gathered from a (J - k + 1, k + 1, r) table; the forward pass
+  builds nothing of size N x q x J, the backward pass the dense basis once for d/dB (a
+  custom VJP, ``_local_contract``).
 Neither materialises C. ``bench/networks.py`` times both.
 """
 
@@ -65,8 +63,8 @@ logger = logging.getLogger(__name__)
 IMPLS = ("dense", "local")
 BASE_ACTIVATIONS = ("silu", "linear")
 
-# A bound within this fraction of a grid step of the current edge does not grow the
-# window (keeps float rounding of grid_start + hi * grid_step from adding a column).
+# A bound within this fraction of a grid step of the edge does not grow the window
+# (float rounding of grid_start + hi * grid_step must not add a column).
 _SNAP = 1e-3
 
 _GRID_KEYS = ("lo", "hi", "merged_lo", "merged_hi", "step_thre", "merge_interval", "saturated")
@@ -194,10 +192,10 @@ class DyKANLayer(nn.Module):
         a_tensor = self.param("A", nn.initializers.normal(1.0 / math.sqrt(q * r)), (q, p, r))
         columns = jnp.arange(num_basis)
         active = (columns >= grid["lo"]) & (columns < grid["hi"])
-        b_active = b_matrix * active  # inactive columns: zero value and zero gradient
+        b_active = b_matrix * active  # inactive columns: zero value, zero gradient
 
         # Inputs beyond the active range are clamped: outputs stay finite, the spline
-        # extends as a constant (the base branch still sees the unclamped input).
+        # extends as a constant (the base branch sees the raw input).
         lower, upper = window_range(grid)
         x_clamped = jnp.clip(x, lower, upper)
         if self.impl == "dense":
@@ -216,8 +214,8 @@ def _gather_columns(first, b_active, order):
     """
     r, num_basis = b_active.shape
     # table[s, i, :] = b_active[:, s + i]. Inputs inside the active range have
-    # 0 <= s <= J - k; the zero padding column covers s + k = J at the upper edge (the
-    # basis value there is zero).
+    # 0 <= s <= J - k; the zero padding column covers s + k = J at the upper edge (where
+    # the basis value is zero).
     padded = jnp.concatenate([b_active, jnp.zeros((r, 1), b_active.dtype)], axis=1)
     num_rows = num_basis - order + 1
     index = np.arange(num_rows)[:, None] + np.arange(order + 1)[None, :]
@@ -252,7 +250,7 @@ def _local_contract_bwd(order, residuals, g):
     (first, values), values_vjp = jax.vjp(lambda x: bspline_local(x, grid_start, grid_step, order), x)
     d_values = jnp.einsum("...qr,...qir->...qi", g, _gather_columns(first, b_active, order))
     (d_x,) = values_vjp((np.zeros(first.shape, jax.dtypes.float0), d_values))
-    # d/dB[r, j] = sum over inputs of g[..., r] * B_j(x): one (r, N q) x (N q, J) product.
+    # d/dB[r, j] = sum over inputs of g[..., r] B_j(x): one (r, N q) x (N q, J) product.
     basis = dense_from_local(first, values, num_basis)
     d_b = jnp.einsum("...qr,...qj->rj", g, basis)
     # The grid is state, not a parameter: no gradient flows to it.
@@ -350,7 +348,7 @@ def _update_layer(params, grid, step, name):
     bound_low, bound_high = dyt_bounds(params["dyt"])
 
     # Window needed to cover [bound_low, bound_high]: hi with gs + hi h >= upper bound,
-    # lo with gs + (lo + k) h <= lower bound. Clip before the int cast (bounds may be huge).
+    # lo with gs + (lo + k) h <= lower bound. Clip before the int cast (huge bounds).
     need_hi = jnp.ceil(jnp.clip((bound_high - gs) / h - _SNAP, -1.0, num_basis + 1.0)).astype(jnp.int32)
     need_lo = jnp.floor(jnp.clip((bound_low - gs) / h + _SNAP, -1.0, num_basis + 1.0)).astype(jnp.int32) - k
     want_hi = jnp.maximum(hi, need_hi)  # the window never shrinks (paper, section III-B)
