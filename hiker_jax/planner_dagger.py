@@ -8,14 +8,15 @@ al., 2011): roll the hierarchy out by its planner's mean (or, for a share of the
 by the oracle: --oracle-fraction), label every state S it reached with the oracle's
 choice, train the planner by BC on the union and repeat.
 
-    python -m hiker_jax.planner_dagger --checkpoint runs/hier/dg3 --episodes 30 --seed 20 \
-        --out runs/pd/d1.npz [--with runs/pd/d0.npz ...]
+    python -m hiker_jax.planner_dagger --checkpoint DIR --episodes 40 --seed 21 \
+        --out runs/pd/d1.npz [--with runs/pd/d0.npz ...]       (experiments/planner_dagger.sh)
     python train.py --config planner --set demos=runs/pd/d1.npz bc_pretrain_steps=20000 ...
 
 The output is a long-horizon envs/lab/demos.py file (kind "cases"): `manip` is the
 oracle's label (load_planner_demos turns it into the planner's BC target, its chain),
 `subtask` the pointer, `actions` the mixed action executed. The oracle reads privileged
-state at training time only; the planner it trains acts on S alone.
+state at training time only; the planner it trains acts on S (and, with planner_memory,
+its previous weights) alone.
 """
 from __future__ import annotations
 
