@@ -369,7 +369,7 @@ def method_actor(method: str, env, hierarchy=None) -> tuple[object, Actor]:
 
         def act(state, previous, key):  # memory: the weights the previous step executed
             out = planner.mean(hierarchy_lib.planner_input(state.obs, previous))
-            return out, hierarchy_lib.weights(hierarchy.mixing, jnp.clip(out, -1.0, 1.0))
+            return out, hierarchy_lib.executed_weights(hierarchy.mixing, out)
 
         return mixed, Actor(init=lambda state: hierarchy_lib.initial_weights(state.obs.shape[:-1], k), act=act)
     raise ValueError(f"unknown method {method!r}; valid: {', '.join(METHODS)}")

@@ -105,6 +105,11 @@ def mix_actions(weights_: jax.Array, actions: jax.Array) -> jax.Array:
     return jnp.einsum("...k,...ka->...a", weights_, actions)
 
 
+def executed_weights(mixing: str, planner_action: jax.Array) -> jax.Array:
+    """The weights a planner output (..., K) executes: the environment clips it to [-1, 1]."""
+    return weights(mixing, jnp.clip(planner_action, -1.0, 1.0))
+
+
 def initial_weights(batch_shape: tuple, k: int) -> jax.Array:
     """A memory planner's previous weights at a reset: uniform, (*batch_shape, k)."""
     return jnp.full(tuple(batch_shape) + (k,), 1.0 / k, jnp.float32)
@@ -169,8 +174,7 @@ class MixedSkillEnv(Wrapper):
 
     def mixed_action(self, obs: jax.Array, planner_action: jax.Array) -> jax.Array:
         """S (..., D) and the planner's outputs (..., K) -> the executed action (..., 4)."""
-        w = weights(self.mixing, jnp.clip(planner_action, -1.0, 1.0))
-        return mix_actions(w, self.skill_actions(obs))
+        return mix_actions(executed_weights(self.mixing, planner_action), self.skill_actions(obs))
 
     def reset(self, rng: jax.Array) -> State:
         state = self.env.reset(rng)
@@ -183,7 +187,7 @@ class MixedSkillEnv(Wrapper):
             return self.env.step(state, self.mixed_action(state.obs, action))
         lab_state = state.replace(obs=state.obs[..., :self.env.observation_size])
         nxt = self.env.step(lab_state, self.mixed_action(lab_state.obs, action))
-        return nxt.replace(obs=planner_input(nxt.obs, weights(self.mixing, jnp.clip(action, -1.0, 1.0))))
+        return nxt.replace(obs=planner_input(nxt.obs, executed_weights(self.mixing, action)))
 
 
 def check_cases(cases: Sequence[int]) -> tuple[int, ...]:

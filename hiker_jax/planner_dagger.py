@@ -68,7 +68,7 @@ def make_labelled_rollout(lab, mixed: hierarchy.MixedSkillEnv, planner, steps: O
             chain = hierarchy.chain_of(label)
             learner = planner.mean(hierarchy.planner_input(state.obs, previous) if planner_memory else state.obs)
             out = jnp.where(oracle_driven[:, None], oracle.chain_outputs(chain), learner)
-            memory_next = (memory_next, hierarchy.weights("hiker", jnp.clip(out, -1.0, 1.0)))
+            memory_next = (memory_next, hierarchy.executed_weights("hiker", out))
             nxt = step(state, out)
             live = ~done
             put = lambda buf, x: buf.at[t].set(jnp.where(live.reshape(live.shape + (1,) * (x.ndim - 1)), x, jnp.zeros_like(x)))
