@@ -31,4 +31,5 @@ for k in $(seq 1 "$rounds"); do
   fit "$k" "$dir/d$k.npz"
   prev="$dir/d$k.npz"
 done
+rm -rf "$dir/export"  # a rerun with more rounds re-exports the last one
 python -m hiker_jax.policy_io --run "$dir/r$rounds" --out "$dir/export"
