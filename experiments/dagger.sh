@@ -6,6 +6,8 @@
 # manipulation with the scripted expert and refits a fresh actor on all rows so far.
 # (Recorded runs: chain 1 as here; chain 2's round 0 was the 3 x 16 BC start. RESULTS.md.)
 #   bash experiments/dagger.sh CHAIN [ROUNDS] [OUTDIR]     (CHAIN 1 or 2; default 4 rounds)
+# START_BANK=FILE PLAYED_FROM=K: rounds >= K label the learner from FILE's played scenes
+# (python -m hiker_jax.hierarchy_starts) at 0.5, then 2.0 cm; pull (no played starts) from placed ones.
 # C MuJoCo on the 2-core CPU: ~12 minutes a round (chain 1, 2026-12-21). Then refit the planner over the exports:
 #   python train.py --config planner --set init_from=hiker_jax/checkpoints/hiker/planner \
 #     bc_pretrain_steps=0 skill_runs=OUTDIR1/export,OUTDIR2/export ...
@@ -25,9 +27,22 @@ fit() {  # fit ROUND [BC_DEMOS]
 }
 fit 0
 prev="$demos"
+label() {  # label ROUND OUT NOISE SEED WITH [dagger.py arguments...]
+  [ -f "$2" ] || python -m hiker_jax.dagger --policy "$dir/r$(($1 - 1))" --episodes 100 --noise "$3" --seed "$4" \
+    --with "$5" --out "$2" "${@:6}" | tail -1 | cut -c1-160
+}
 for k in $(seq 1 "$rounds"); do
-  [ -f "$dir/d$k.npz" ] || python -m hiker_jax.dagger --policy "$dir/r$((k - 1))" --episodes 100 --noise 0.5 \
-    --seed $((9 + k)) --with "$prev" --out "$dir/d$k.npz" | tail -1 | cut -c1-160
+  if [ -n "${START_BANK:-}" ] && [ "$k" -ge "${PLAYED_FROM:-1}" ]; then  # played starts, 0.5 then 2.0 cm
+    label "$k" "$dir/d${k}a.npz" 0.5 $((10 + k)) "$prev" --start-bank "$START_BANK" --subtasks ${subtasks#1 }
+    last="$dir/d${k}b.npz"; [ "$chain" = 2 ] && last="$dir/d$k.npz"
+    label "$k" "$last" 2.0 $((11 + k)) "$dir/d${k}a.npz" --start-bank "$START_BANK" --subtasks ${subtasks#1 }
+    if [ "$chain" = 1 ]; then  # and pull's placed starts, 0.5 then 2.0 cm
+      label "$k" "$dir/d${k}c.npz" 0.5 $((12 + k)) "$last" --subtasks 1
+      label "$k" "$dir/d$k.npz" 2.0 $((13 + k)) "$dir/d${k}c.npz" --subtasks 1
+    fi
+  else
+    label "$k" "$dir/d$k.npz" 0.5 $((9 + k)) "$prev"
+  fi
   fit "$k" "$dir/d$k.npz"
   prev="$dir/d$k.npz"
 done
