@@ -18,8 +18,9 @@ demos="${DEMOS:-runs/demos/chain${chain}_200.npz}"
 if [ "$chain" = 1 ]; then subtasks="1 3 5 7"; else subtasks="2 4 6"; fi
 [ -f "$demos" ] || python -m envs.lab.demos --subtasks $subtasks --episodes 200 --noise 0.5 --seed 1 --out "$demos"
 mkdir -p "$dir"
-fit() {  # fit ROUND [BC_DEMOS]
-  [ -d "$dir/r$1" ] || python train.py --config "skill$chain" --out "$dir/r$1" --no-progress --set backend=mujoco \
+fit() {  # fit ROUND [BC_DEMOS]; a round already fitted is kept (and not re-evaluated)
+  [ -d "$dir/r$1" ] && { echo "round $1: kept $dir/r$1"; return; }
+  python train.py --config "skill$chain" --out "$dir/r$1" --no-progress --set backend=mujoco \
     num_envs=512 hidden=64,64,64 bc_pretrain_steps=20000 bc_strength=1.0 bc_steps=4000000 init_log_std=-2.0 \
     critic_warmup_iterations=10 freeze_obs_stats=true total_env_steps=5120 demos="$demos" ${2:+bc_demos=$2} \
     > "$dir/r$1.log" 2>&1
