@@ -34,7 +34,11 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--handover", choices=("pointer", "return"), default="pointer",
                    help="pointer: switch as soon as a manipulation is done; return: after the grip is back at the start")
+    p.add_argument("--handover-timeout", type=int, default=0, metavar="STEPS",
+                   help="return: hand over anyway STEPS env steps after the manipulation was done (0: never)")
     args = p.parse_args(argv)
+    if args.handover_timeout < 0:
+        p.error(f"--handover-timeout must be >= 0, got {args.handover_timeout}")
     from envs.lab import LabEnv
 
     backend = "mjx" if jax.default_backend() != "cpu" else "mujoco"
@@ -44,13 +48,14 @@ def main(argv=None) -> int:
     assert (pointer_action(type("S", (), {"info": {"subtask": labels}})())
             == hierarchy.planner_targets(labels, "hiker")).all()
     worlds = evaluation.DEFAULT_WORLDS["cpu" if backend == "mujoco" else "accelerator"]
-    print(f"HIKER skills ({args.checkpoint}) under the oracle planner (handover: {args.handover}), "
+    print(f"HIKER skills ({args.checkpoint}) under the oracle planner (handover: {args.handover}"
+          f"{f', timeout {args.handover_timeout} steps' if args.handover_timeout else ''}), "
           f"{args.episodes} episodes per cell, {backend}")
     print("noise  " + " ".join(f"Case {c}" for c in args.cases))
     for noise in args.noise:
         lab = LabEnv(case=args.cases[0], noise_cm=noise, backend=backend)
         mixed = hierarchy.MixedSkillEnv(lab, h.skills, "hiker")
-        actor = (return_aware_actor(lab) if args.handover == "return"
+        actor = (return_aware_actor(lab, args.handover_timeout) if args.handover == "return"
                  else evaluation.Actor.stateless(lambda state, key: pointer_action(state)))
         keys, cell = evaluation.episode_keys(args.seed, args.cases, noise, args.episodes)
         cases = jnp.asarray(args.cases, jnp.int32)

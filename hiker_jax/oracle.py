@@ -38,35 +38,39 @@ class Labeller(NamedTuple):
     label: Callable
 
 
-def return_aware_labeller(lab) -> Labeller:
+def return_aware_labeller(lab, timeout_steps: int = 0) -> Labeller:
     """The later handover: after manipulation k is done, keep k's skill until the grip is
     back within the skill episodes' return radius of the start (what the skill was trained
-    to finish with), then hand over to the pointer's skill. Memory: (previous pointer (N,),
-    handing-over flag (N,), owning manipulation (N,))."""
+    to finish with), then hand over to the pointer's skill. timeout_steps > 0: hand over
+    anyway that many steps after k was done (a finishing skill that never gets home would
+    otherwise keep the scene to the cap). Memory: (previous pointer (N,), handing-over flag
+    (N,), owning manipulation (N,), steps since the move (N,))."""
     radius = lab.thresholds.return_radius
 
     def init(state):
         pointer = jnp.asarray(state.info["subtask"], jnp.int32)
-        return pointer, jnp.zeros(pointer.shape, bool), pointer
+        return pointer, jnp.zeros(pointer.shape, bool), pointer, jnp.zeros(pointer.shape, jnp.int32)
 
     def label(state, memory):
-        prev, pending, owner = memory
+        prev, pending, owner, since = memory
         pointer = jnp.asarray(state.info["subtask"], jnp.int32)
         grip = jax.vmap(lambda s: lab.facts(s).grip)(state)
         home = jnp.linalg.norm(grip - state.pipeline_state.episode.start, axis=-1) <= radius
         moved = pointer != prev
-        pending = (pending | moved) & ~(home & ~moved)  # a move starts a handover; home ends it
+        since = jnp.where(moved, 0, since + 1)
+        late = (since >= timeout_steps) if timeout_steps > 0 else jnp.zeros_like(moved)
+        pending = (pending | moved) & ~((home | late) & ~moved)  # a move starts a handover; home ends it
         owner = jnp.where(pending, jnp.where(moved, prev, owner), pointer)
-        return owner, (pointer, pending, owner)
+        return owner, (pointer, pending, owner, since)
 
     return Labeller(init=init, label=label)
 
 
-def return_aware_actor(lab):
+def return_aware_actor(lab, timeout_steps: int = 0):
     """evaluation.Actor acting by return_aware_labeller's choice (outputs +-1)."""
     from hiker_jax import evaluation
 
-    labeller = return_aware_labeller(lab)
+    labeller = return_aware_labeller(lab, timeout_steps)
 
     def act(state, memory, key):
         owner, memory = labeller.label(state, memory)

@@ -35,16 +35,17 @@ from hiker_jax import hierarchy, oracle
 
 
 def make_labelled_rollout(lab, mixed: hierarchy.MixedSkillEnv, planner, steps: Optional[int] = None,
-                          planner_memory: bool = False):
+                          planner_memory: bool = False, handover_timeout: int = 0):
     """run(keys (n, 2), case () int32, oracle_driven (n,) bool) -> dict, jitted: n episodes
     of `case` to the cap (every world frozen from the step it ends), each driven by the
     planner's mean or, where oracle_driven, by the oracle's outputs (planner_memory: it
     also reads the weights the previous step executed); per step t (time-major,
     zero past an episode's end): obs (T, n, D), label (T, n) the oracle's manipulation,
     pointer (T, n), action (T, n, 4) the mixed action executed, agree (T, n) the planner's
-    larger output is the label's chain, valid (T, n); and success (n,), length (n,)."""
+    larger output is the label's chain, valid (T, n); and success (n,), length (n,).
+    handover_timeout: oracle.return_aware_labeller's timeout_steps (0: wait for the return)."""
     steps = lab.max_steps if steps is None else int(steps)
-    labeller = oracle.return_aware_labeller(lab)
+    labeller = oracle.return_aware_labeller(lab, handover_timeout)
     step = jax.vmap(mixed.step)
 
     def run(keys, case, oracle_driven):
@@ -90,7 +91,7 @@ def make_labelled_rollout(lab, mixed: hierarchy.MixedSkillEnv, planner, steps: O
 
 def label_hierarchy(h, cases: Sequence[int], episodes: int, noise_cm: float = 0.5, seed: int = 20,
                     oracle_fraction: float = 0.0, backend: str = "mujoco", obs_dtype: str = "float16",
-                    command: str = "", progress=print) -> dict:
+                    command: str = "", progress=print, handover_timeout: int = 0) -> dict:
     """`episodes` long-horizon episodes per case of hierarchy `h` (policy_io.load_hierarchy;
     HIKER mixing), every state labelled by the oracle: the arrays of envs.lab.demos (kind
     "cases"), whose meta_json's "planner_dagger" gives per case the hierarchy's success on
@@ -104,7 +105,8 @@ def label_hierarchy(h, cases: Sequence[int], episodes: int, noise_cm: float = 0.
         raise ValueError(f"episodes ({episodes}) must be >= 1 and oracle_fraction ({oracle_fraction}) in [0, 1]")
     cases = hierarchy.check_cases(cases)
     lab = LabEnv(case=cases[0], noise_cm=noise_cm, backend=backend)
-    run = make_labelled_rollout(lab, hierarchy.MixedSkillEnv(lab, h.skills, "hiker"), h.planner, planner_memory=h.memory)
+    run = make_labelled_rollout(lab, hierarchy.MixedSkillEnv(lab, h.skills, "hiker"), h.planner, planner_memory=h.memory,
+                                handover_timeout=handover_timeout)
     n_oracle = int(round(oracle_fraction * episodes))
     driven = jnp.arange(episodes) < n_oracle  # the first n_oracle episodes of each case
     rows, groups, stats = {}, [], {}
@@ -125,7 +127,8 @@ def label_hierarchy(h, cases: Sequence[int], episodes: int, noise_cm: float = 0.
                 backend=backend, command=command,
                 planner_dagger=dict(planner=h.planner.source, step=int(h.planner.step), skills=[s.source for s in h.skills],
                                     planner_memory=h.memory,
-                                    oracle_fraction=oracle_fraction, labeller="return_aware", cases=stats))
+                                    oracle_fraction=oracle_fraction, labeller="return_aware",
+                                    handover_timeout=handover_timeout, cases=stats))
     return lab_demos.pack(rows, groups, obs_dtype, meta)
 
 
@@ -143,8 +146,13 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                    help="share of each case's episodes driven by the oracle (DAgger's beta)")
     p.add_argument("--with", dest="merge", nargs="*", default=[], metavar="DEMOS",
                    help="long-horizon demo files whose rows come first (earlier rounds)")
+    p.add_argument("--handover-timeout", type=int, default=0, metavar="STEPS",
+                   help="the oracle hands over STEPS env steps after a manipulation is done even if the grip "
+                        "is not back at the start (0: it waits for the return)")
     p.add_argument("--out", required=True, help="output .npz")
     args = p.parse_args(argv)
+    if args.handover_timeout < 0:
+        p.error(f"--handover-timeout must be >= 0, got {args.handover_timeout}")
     try:
         cases = hierarchy.check_cases(args.cases)
         h = evaluation.load_method("hiker", args.checkpoint)
@@ -159,7 +167,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     started = time.perf_counter()
     try:
         arrays = label_hierarchy(h, cases, args.episodes, args.noise, args.seed, args.oracle_fraction,
-                                 command=command)
+                                 command=command, handover_timeout=args.handover_timeout)
     except ValueError as e:
         p.error(str(e))
     if first:

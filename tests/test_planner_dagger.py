@@ -64,3 +64,24 @@ def test_cli_errors_name_the_problem(capsys):
         with pytest.raises(SystemExit):
             planner_dagger.main(args + ["--out", "x.npz"])
         assert named in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("timeout", [0, 3])
+def test_a_handover_timeout_ends_a_return_that_never_gets_home(timeout):
+    from envs.lab import LabEnv
+    from hiker_jax import oracle
+
+    lab = LabEnv(case=2, backend="mujoco")
+    state = jax.vmap(lab.reset)(jax.random.PRNGKey(0)[None])
+    ep = state.pipeline_state.episode
+    away = state.replace(pipeline_state=state.pipeline_state.replace(episode=ep.replace(start=ep.start + 1.0)))
+    with_pointer = lambda s, k: s.replace(info=dict(s.info, subtask=jax.numpy.full((1,), k, jax.numpy.int32)))
+    labeller = oracle.return_aware_labeller(lab, timeout_steps=timeout)
+    memory = labeller.init(with_pointer(away, 6))
+    labels = []
+    for k in [6, 7, 7, 7, 7, 7]:  # Push is done at step 1; the grip stays 1 m from its start
+        owner, memory = labeller.label(with_pointer(away, k), memory)
+        labels.append(int(owner[0]))
+    assert labels == ([6, 6, 6, 6, 7, 7] if timeout else [6] * 6)
+    owner, _ = labeller.label(with_pointer(state, 7), memory)  # the grip back home ends it either way
+    assert int(owner[0]) == 7
