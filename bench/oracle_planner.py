@@ -1,13 +1,11 @@
-"""Diagnostic: the shipped HIKER skills under an oracle planner (hiker_jax/oracle.py).
+"""Diagnostic: HIKER skills under an oracle planner (hiker_jax/oracle.py)
 
 The oracle mixes with the weights the planner's demonstrations label: the skill whose
 chain owns the scene's current manipulation (state.info["subtask"], the true progress
-pointer: privileged, not something a planner sees). Same episodes (keys) as evaluate.py
-for the same seed. It is not an upper bound (measured: it does worse than the learned
-planner on case 2); a likely reason: the pointer moves on the step a manipulation is
-done, so the oracle hands over before the finishing skill's return to the start.
+pointer). Same episodes as evaluate.py for a seed. --handover pointer switches
+on the step a manipulation is done, before the finishing skill returns; return after it.
 
-    python bench/oracle_planner.py --noise 0.5 2.0 --episodes 20
+    python bench/oracle_planner.py --noise 0.5 2.0 --episodes 20 --handover return
 """
 from __future__ import annotations
 
@@ -33,9 +31,9 @@ def main(argv=None) -> int:
     p.add_argument("--checkpoint", default=evaluation.DEFAULT_CHECKPOINTS["hiker"])
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--handover", choices=("pointer", "return"), default="pointer",
-                   help="pointer: switch as soon as a manipulation is done; return: after the grip is back at the start")
+                   help="pointer: switch once a manipulation is done; return: once the grip is back at the start")
     p.add_argument("--handover-timeout", type=int, default=0, metavar="STEPS",
-                   help="return: hand over anyway STEPS env steps after the manipulation was done (0: never)")
+                   help="return: hand over STEPS env steps after a manipulation is done anyway (0: no)")
     args = p.parse_args(argv)
     if args.handover_timeout < 0:
         p.error(f"--handover-timeout must be >= 0, got {args.handover_timeout}")
@@ -48,8 +46,8 @@ def main(argv=None) -> int:
     assert (pointer_action(type("S", (), {"info": {"subtask": labels}})())
             == hierarchy.planner_targets(labels, "hiker")).all()
     worlds = evaluation.DEFAULT_WORLDS["cpu" if backend == "mujoco" else "accelerator"]
-    print(f"HIKER skills ({args.checkpoint}) under the oracle planner (handover: {args.handover}"
-          f"{f', timeout {args.handover_timeout} steps' if args.handover_timeout else ''}), "
+    print(f"HIKER skills ({args.checkpoint}), oracle planner (handover: {args.handover}, "
+          f"timeout {args.handover_timeout}), "
           f"{args.episodes} episodes per cell, {backend}")
     print("noise  " + " ".join(f"Case {c}" for c in args.cases))
     for noise in args.noise:

@@ -1,6 +1,6 @@
 """The hierarchy: mixing weights (HIKER and ROMAN forms), the dual-chain partition, the
-planner's BC targets, MixedSkillEnv's step, per-episode cases, and loading the frozen
-skills with clear errors. CPU; the lab is used only for resets (C MuJoCo)."""
+planner's BC targets, MixedSkillEnv's step, per-episode cases, loading the frozen
+skills with clear errors, and the oracle's handover timeout. CPU; the lab is used only for resets (C MuJoCo)."""
 import dataclasses
 import json
 import shutil
@@ -269,3 +269,22 @@ def test_planner_demos_are_labelled_with_the_skill_of_each_manipulation(tmp_path
     config = dataclasses.replace(configs.get("planner"), demos=str(tmp_path / "absent.npz"))
     with pytest.raises(FileNotFoundError, match="python -m envs.lab.demos --cases 1 2 3 4 5 6 7"):
         hierarchy.load_planner_demos(config)
+
+
+def test_a_handover_timeout_ends_a_return_that_never_gets_home():
+    from envs.lab import LabEnv
+    from hiker_jax import oracle
+
+    lab = LabEnv(case=2, backend="mujoco")
+    home = jax.vmap(lab.reset)(jax.random.PRNGKey(0)[None])
+    ps = home.pipeline_state
+    away = home.replace(pipeline_state=ps.replace(episode=ps.episode.replace(start=ps.episode.start + 1.0)))
+    at = lambda s, k: s.replace(info=dict(s.info, subtask=np.full((1,), k, np.int32)))
+    for timeout, want in ((0, [6] * 6), (3, [6, 6, 6, 6, 7, 7])):
+        labeller = oracle.return_aware_labeller(lab, timeout_steps=timeout)
+        memory, labels = labeller.init(at(away, 6)), []
+        for k in [6, 7, 7, 7, 7, 7]:  # Push done at step 1, the grip 1 m from its start
+            owner, memory = labeller.label(at(away, k), memory)
+            labels.append(int(owner[0]))
+        assert labels == want
+        assert int(labeller.label(at(home, 7), memory)[0][0]) == 7  # home ends it either way

@@ -1,4 +1,4 @@
-"""The planner's DAgger labels (hiker_jax.planner_dagger, hiker_jax.oracle)."""
+"""The planner's DAgger labels (hiker_jax.planner_dagger, hiker_jax.oracle; its timeout: test_hierarchy)."""
 import dataclasses
 
 import jax
@@ -13,8 +13,8 @@ HOME = OBS_LAYOUT["home"].start  # distance from the gripper to its start
 
 @pytest.fixture(scope="module")
 def case2():
-    """Case 2 (Pick & Place, then the button) by the shipped HIKER skills: episode 0 driven
-    by the oracle, episode 1 by the shipped planner."""
+    """Case 2 (Push, then the button), shipped HIKER skills: episode 0 driven by the oracle,
+    episode 1 by the shipped planner."""
     h = evaluation.load_method("hiker")
     return planner_dagger.label_hierarchy(h, cases=(2,), episodes=2, noise_cm=0.0, seed=3, oracle_fraction=0.5,
                                           progress=lambda line: None)
@@ -53,35 +53,15 @@ def test_oracle_driven_steps_execute_the_labelled_skill(case2):
     obs = jax.numpy.asarray(case2["obs"][rows].astype(np.float32))
     chain = np.where(case2["manip"][rows] % 2 == 1, 0, 1)
     each = np.clip(np.stack([np.asarray(s.mean(obs)) for s in h.skills], axis=1), -1, 1)
-    # (obs is stored in float16: the recomputed actions differ by its rounding)
+    # (obs is stored in float16)
     np.testing.assert_allclose(case2["actions"][rows], each[np.arange(len(chain)), chain], atol=2e-2)
     assert np.abs(each[:, 0] - each[:, 1]).max() > 0.5  # the other skill would act otherwise
 
 
 def test_cli_errors_name_the_problem(capsys):
     for args, named in ((["--checkpoint", "no/dir"], "no/dir"), (["--cases", "9"], "cases"),
-                        (["--with", "nothere.npz"], "nothere.npz"), (["--oracle-fraction", "2"], "oracle_fraction")):
+                        (["--with", "nothere.npz"], "nothere.npz"), (["--oracle-fraction", "2"], "oracle_fraction"),
+                        (["--handover-timeout", "-1"], "timeout")):
         with pytest.raises(SystemExit):
             planner_dagger.main(args + ["--out", "x.npz"])
         assert named in capsys.readouterr().err
-
-
-@pytest.mark.parametrize("timeout", [0, 3])
-def test_a_handover_timeout_ends_a_return_that_never_gets_home(timeout):
-    from envs.lab import LabEnv
-    from hiker_jax import oracle
-
-    lab = LabEnv(case=2, backend="mujoco")
-    state = jax.vmap(lab.reset)(jax.random.PRNGKey(0)[None])
-    ep = state.pipeline_state.episode
-    away = state.replace(pipeline_state=state.pipeline_state.replace(episode=ep.replace(start=ep.start + 1.0)))
-    with_pointer = lambda s, k: s.replace(info=dict(s.info, subtask=jax.numpy.full((1,), k, jax.numpy.int32)))
-    labeller = oracle.return_aware_labeller(lab, timeout_steps=timeout)
-    memory = labeller.init(with_pointer(away, 6))
-    labels = []
-    for k in [6, 7, 7, 7, 7, 7]:  # Push is done at step 1; the grip stays 1 m from its start
-        owner, memory = labeller.label(with_pointer(away, k), memory)
-        labels.append(int(owner[0]))
-    assert labels == ([6, 6, 6, 6, 7, 7] if timeout else [6] * 6)
-    owner, _ = labeller.label(with_pointer(state, 7), memory)  # the grip back home ends it either way
-    assert int(owner[0]) == 7
