@@ -1,11 +1,8 @@
-"""Rollouts over a batched Brax environment with fresh automatic resets, inside lax.scan.
+"""Rollouts over a batched Brax env with fresh automatic resets, inside lax.scan.
 
-Brax's AutoResetWrapper restarts a finished world from the state it was first reset to
-(same subtask, same jitter, and the environment's `info` carried over from the finished
-episode). The lab draws a subtask and a start scene per episode, so here a finished
-world is reset with a fresh key instead: `step_with_fresh_reset`. The transition keeps
-the finished step's reward, done, metrics and truncation; obs, physics state and info
-come from the new episode.
+Brax's AutoResetWrapper restarts a finished world from its first reset; the lab
+draws a subtask and scene per episode: `step_with_fresh_reset` resets it with a fresh
+key; the transition keeps the finished step's reward, done, metrics, truncation.
 """
 from __future__ import annotations
 
@@ -21,15 +18,15 @@ from flax import struct
 class Transition:
     """One rollout, time-major: every field (T, B, ...)."""
 
-    obs: jax.Array  # (T, B, D) observation s_t the action was taken in
+    obs: jax.Array  # (T, B, D) s_t, where it acted
     action: jax.Array  # (T, B, A) sampled (unclipped) action
     log_prob: jax.Array  # (T, B) log pi_old(a_t | s_t)
     reward: jax.Array  # (T, B) extrinsic reward r_e of s_t -> s_{t+1}
-    termination: jax.Array  # (T, B) episode ended in a terminal state at t
-    truncation: jax.Array  # (T, B) episode cut by the time limit at t
-    subtask: jax.Array  # (T, B) int32 subtask (1..7) of the episode s_t belongs to
-    success: jax.Array  # (T, B) success metric of the step
-    episode_return: jax.Array  # (T, B) the finished episode's extrinsic return where done, else 0
+    termination: jax.Array  # (T, B) the episode ended in a terminal state
+    truncation: jax.Array  # (T, B) cut by the time limit
+    subtask: jax.Array  # (T, B) int32 the episode's subtask (1..7)
+    success: jax.Array  # (T, B) the step's success metric
+    episode_return: jax.Array  # (T, B) the ended episode's return r_e if done, else 0
 
 
 def _where_done(done: jax.Array, fresh, stale):
@@ -41,7 +38,7 @@ def _where_done(done: jax.Array, fresh, stale):
 
 
 def step_with_fresh_reset(env: Env, state: State, action: jax.Array, rng: jax.Array) -> State:
-    """Step a batched env (B worlds) and reset the finished worlds with new random keys."""
+    """Step a batched env (B worlds); reset the finished ones with new keys."""
     next_state = env.step(state, action)
     done = next_state.done.astype(bool)
 
@@ -72,14 +69,10 @@ def rollout(
     action_low: float = -1.0,
     action_high: float = 1.0,
 ) -> tuple[State, jax.Array, Transition]:
-    """Run `unroll_length` steps of all worlds.
-
-    policy(obs (B, D), rng) -> (action (B, A), log_prob (B,)). The environment receives
-    the action clipped to [action_low, action_high]; the transition stores it unclipped,
-    which is what the policy's log-probability scores.
-    episode_return: (B,) running extrinsic return of each world's current episode.
-    Returns the final state, the updated running returns and the Transition.
-    """
+    """Run `unroll_length` steps of all worlds. policy(obs (B, D), rng) -> (action (B, A),
+    log_prob (B,)); the env gets the action clipped to [action_low, action_high], the
+    transition stores it unclipped (what log_prob scores). episode_return: (B,) running
+    extrinsic return of each world's episode. Returns (state, episode_return, Transition)."""
 
     def one_step(carry, step_rng):
         state, running_return = carry
