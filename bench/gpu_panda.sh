@@ -14,7 +14,7 @@ set -uo pipefail
 out="${OUT:-out}"; mkdir -p "$out"
 stage="${1:-before}"; shift || true
 source "$(dirname "$0")/gpu_setup.sh"
-export XLA_PYTHON_CLIENT_MEM_FRACTION=0.3
+export XLA_PYTHON_CLIENT_MEM_FRACTION=0.22  # four processes share the GPU (0.3 each: cuSolver failed, 2026-12-21)
 logs=/tmp/panda_logs; mkdir -p $logs runs/demos
 evaluate() {  # NAME EPISODES ROBOT [--checkpoint DIR]
   local name=$1 episodes=$2 robot=$3; shift 3
