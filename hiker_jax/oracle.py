@@ -59,7 +59,7 @@ def return_aware_labeller(lab, timeout_steps: int = 0) -> Labeller:
         moved = pointer != prev
         since = jnp.where(moved, 0, since + 1)
         late = (since >= timeout_steps) if timeout_steps > 0 else jnp.zeros_like(moved)
-        pending = (pending | moved) & ~((home | late) & ~moved)  # a move starts a handover; home ends it
+        pending = (pending | moved) & ~((home | late) & ~moved)  # a move starts a handover; home or the timeout ends it
         owner = jnp.where(pending, jnp.where(moved, prev, owner), pointer)
         return owner, (pointer, pending, owner, since)
 

@@ -1,6 +1,6 @@
 """The hierarchy: mixing weights (HIKER and ROMAN forms), the dual-chain partition, the
-planner's BC targets, MixedSkillEnv's step, per-episode cases, loading the frozen
-skills with clear errors, and the oracle's handover timeout. CPU; the lab is used only for resets (C MuJoCo)."""
+planner's BC targets, MixedSkillEnv's step, per-episode cases, loading the frozen skills
+with clear errors, the oracle's handover timeout. CPU; the lab only resets (C MuJoCo)."""
 import dataclasses
 import json
 import shutil
