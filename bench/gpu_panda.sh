@@ -8,6 +8,9 @@
 #     and the normaliser held, so the hand-trained behaviour survives the critics' start)
 #   bash bench/gpu_panda.sh after EPISODES
 #     the fine-tuned skills with the shipped planner (runs/export/hiker_panda), the same table
+#   bash bench/gpu_panda.sh finetune MINUTES EPISODES
+#     both in one call without the shipped arm's table: fine-tune while the hand's table runs,
+#     then the fine-tuned arm's table
 # Results and the fine-tuned exports go to $OUT/panda_*.json and $OUT/panda.tar.gz;
 # EVAL_DEADLINE=S gives each evaluation --deadline-s S (a cut one writes what ended).
 set -uo pipefail
@@ -21,7 +24,7 @@ evaluate() {  # NAME EPISODES ROBOT [--checkpoint DIR]
   ( time python3 evaluate.py --method hiker --robot "$robot" --noise 0.5 2.0 --episodes "$episodes" --no-progress ${EVAL_DEADLINE:+--deadline-s $EVAL_DEADLINE} \
       --json "$out/panda_$name.json" "$@" ) 2>&1 | grep -v -i warp > "$logs/eval_$name.log"
 }
-if [ "$stage" = before ]; then
+if [ "$stage" = before ] || [ "$stage" = finetune ]; then
   minutes="${1:-3}"; episodes="${2:-100}"
   [ -f runs/demos/chain1_200.npz ] && [ -f runs/demos/chain2_200.npz ] || {
     python3 -m envs.lab.demos --subtasks 1 3 5 7 --episodes 200 --noise 0.5 --seed 1 --out runs/demos/chain1_200.npz 2>&1 | grep -v -i warp &
@@ -35,7 +38,7 @@ if [ "$stage" = before ]; then
         > "$logs/train_skill${k}_panda.log" 2>&1 &
   done
   evaluate hand_shipped "$episodes" hand &
-  evaluate panda_shipped "$episodes" panda &
+  [ "$stage" = before ] && evaluate panda_shipped "$episodes" panda &
   wait
   for k in 1 2; do grep -v -i warp "$logs/train_skill${k}_panda.log" | grep -v '^  ' | tail -4; done
   rm -rf runs/export/hiker_panda; mkdir -p runs/export/hiker_panda
@@ -43,6 +46,7 @@ if [ "$stage" = before ]; then
   for k in 1 2; do
     python3 -m hiker_jax.policy_io --run runs/skill${k}_panda --out runs/export/hiker_panda/skill$k 2>&1 | grep -v -i warp
   done
+  [ "$stage" = finetune ] && evaluate panda_finetuned "$episodes" panda --checkpoint runs/export/hiker_panda
 else
   episodes="${1:-100}"
   evaluate panda_finetuned "$episodes" panda --checkpoint runs/export/hiker_panda
