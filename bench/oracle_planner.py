@@ -2,8 +2,7 @@
 
 The oracle mixes with the weights the planner's demonstrations label: the skill whose
 chain owns the scene's current manipulation (state.info["subtask"], the true progress
-pointer). Same episodes as evaluate.py for a seed. --handover pointer switches
-on the step a manipulation is done, before the finishing skill returns; return after it.
+pointer). Same episodes as evaluate.py for a seed. --handover: see its help.
 
     python bench/oracle_planner.py --noise 0.5 2.0 --episodes 20 --handover return
 """
@@ -35,8 +34,8 @@ def main(argv=None) -> int:
     p.add_argument("--handover-timeout", type=int, default=0, metavar="STEPS",
                    help="return: hand over STEPS env steps after a manipulation is done anyway (0: no)")
     args = p.parse_args(argv)
-    if args.handover_timeout < 0:
-        p.error(f"--handover-timeout must be >= 0, got {args.handover_timeout}")
+    if args.handover_timeout < 0 or (args.handover_timeout and args.handover == "pointer"):
+        p.error(f"--handover-timeout takes STEPS >= 0 with --handover return only, got {args.handover_timeout}")
     from envs.lab import LabEnv
 
     backend = "mjx" if jax.default_backend() != "cpu" else "mujoco"
@@ -46,9 +45,8 @@ def main(argv=None) -> int:
     assert (pointer_action(type("S", (), {"info": {"subtask": labels}})())
             == hierarchy.planner_targets(labels, "hiker")).all()
     worlds = evaluation.DEFAULT_WORLDS["cpu" if backend == "mujoco" else "accelerator"]
-    print(f"HIKER skills ({args.checkpoint}), oracle planner (handover: {args.handover}, "
-          f"timeout {args.handover_timeout}), "
-          f"{args.episodes} episodes per cell, {backend}")
+    print(f"HIKER skills ({args.checkpoint}), oracle planner (handover: {args.handover}, timeout "
+          f"{args.handover_timeout}), {args.episodes} episodes per cell, {backend}")
     print("noise  " + " ".join(f"Case {c}" for c in args.cases))
     for noise in args.noise:
         lab = LabEnv(case=args.cases[0], noise_cm=noise, backend=backend)
