@@ -37,7 +37,7 @@ def main(argv=None) -> int:
             out = h.planner.mean(st.obs)
             nxt = jax.vmap(env.step)(st, out)
             live = ~done
-            st = jax.tree.map(lambda o, n: jnp.where(done.reshape(done.shape + (1,) * (n.ndim - 1)), o, n), st, nxt)
+            st = evaluation.where_worlds(done, st, nxt)
             here = live[:, None] & jax.nn.one_hot(st.info["subtask"] - 1, 7, dtype=bool)  # (n, 7)
             w = hierarchy.executed_weights(h.mixing, out)
             return (st, done | (nxt.done > 0), success | (live & (nxt.metrics["success"] > 0)), at + here,

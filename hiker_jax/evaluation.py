@@ -176,6 +176,11 @@ class PoolRunner(NamedTuple):
     shrink: Callable  # (pool, width) -> the same pool on `width` worlds, those playing first
 
 
+def where_worlds(mask: jax.Array, new, old):
+    """Per world: pytree `new` where mask (B,) bool, else `old` (leaves (B, ...))."""
+    return jax.tree.map(lambda n, o: jnp.where(mask.reshape(mask.shape + (1,) * (n.ndim - 1)), n, o), new, old)
+
+
 def make_pool_runner(env, actor: Actor, resets, keys: jax.Array, case_index: jax.Array, worlds: int,
                      order=None) -> PoolRunner:
     """PoolRunner(start, advance, shrink), jitted, for E = len(keys) episodes.
@@ -205,9 +210,6 @@ def make_pool_runner(env, actor: Actor, resets, keys: jax.Array, case_index: jax
         reset = jax.vmap(lambda k, i: jax.lax.switch(i, list(resets), k))
     step = jax.vmap(env.step)
 
-    def where(mask, new, old):
-        return jax.tree.map(lambda n, o: jnp.where(mask.reshape(mask.shape + (1,) * (n.ndim - 1)), n, o), new, old)
-
     def start(rng):
         ids = order[:worlds]
         state = reset(keys[ids], case_index[ids])
@@ -235,12 +237,12 @@ def make_pool_runner(env, actor: Actor, resets, keys: jax.Array, case_index: jax
             refill = ended & (new_pos < num)
             new_id = order[jnp.clip(new_pos, 0, num - 1)]
             episode = jnp.where(ended, jnp.where(refill, new_id, -1), p.episode)
-            state, memory = where(active, nxt, p.state), where(active, memory, p.memory)
+            state, memory = where_worlds(active, nxt, p.state), where_worlds(active, memory, p.memory)
 
             def fresh(args):
                 state, memory = args
                 new_state = reset(keys[new_id], case_index[new_id])
-                return where(refill, new_state, state), where(refill, actor.init(new_state), memory)
+                return where_worlds(refill, new_state, state), where_worlds(refill, actor.init(new_state), memory)
 
             state, memory = jax.lax.cond(jnp.any(refill), fresh, lambda a: a, (state, memory))
             age = jnp.where(refill, 0, p.age + active.astype(jnp.int32))

@@ -31,7 +31,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hiker_jax import hierarchy, oracle
+from hiker_jax import evaluation, hierarchy, oracle
 
 
 def make_labelled_rollout(lab, mixed: hierarchy.MixedSkillEnv, planner, steps: Optional[int] = None,
@@ -76,9 +76,8 @@ def make_labelled_rollout(lab, mixed: hierarchy.MixedSkillEnv, planner, steps: O
             rec = dict(obs=put(rec["obs"], state.obs), action=put(rec["action"], mixed.mixed_action(state.obs, out)),
                        label=put(rec["label"], label), pointer=put(rec["pointer"], state.info["subtask"]),
                        agree=put(rec["agree"], jnp.argmax(learner, axis=-1) + 1 == chain), valid=put(rec["valid"], live))
-            keep = lambda old, new: jnp.where(done.reshape(done.shape + (1,) * (new.ndim - 1)), old, new)
-            state = jax.tree.map(keep, state, nxt)
-            memories = jax.tree.map(keep, (memory, previous), memory_next)
+            state = evaluation.where_worlds(done, state, nxt)
+            memories = evaluation.where_worlds(done, (memory, previous), memory_next)
             success = success | (live & (nxt.metrics["success"] > 0))
             length = length + live.astype(jnp.int32)
             return t + 1, state, memories, done | (nxt.done > 0), success, length, rec
@@ -134,7 +133,7 @@ def label_hierarchy(h, cases: Sequence[int], episodes: int, noise_cm: float = 0.
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     from envs.lab import demos as lab_demos
-    from hiker_jax import dagger, evaluation, policy_io
+    from hiker_jax import dagger, policy_io
 
     p = argparse.ArgumentParser(prog="python -m hiker_jax.planner_dagger", description=__doc__.split("\n")[0])
     p.add_argument("--checkpoint", default=None, help="the hierarchy's directory (default: the shipped HIKER)")
