@@ -1,14 +1,13 @@
 #!/usr/bin/env bash
-# One GPU call that trains HIKER's two skill models side by side on one GPU (each process
-# takes part of the GPU's memory; MJX at 2,048 worlds leaves the card room for two), then
-# exports their actors and packs curves, logs and policies into $OUT/skills.tar.gz.
-# runs/export/skillK is the kept checkpoint with the best windowed training success
-# (policy_io --checkpoint best: chosen on the training curve, no evaluation episode;
-# the last one where the run is shorter than one episode cap per world);
-# runs/export/skillK_last is the last one.
-#   bash bench/gpu_skills.sh MINUTES [extra --set overrides...]   (on the GPU machine)
-#   bash bench/gpu_skills.sh resume MINUTES   a second call on the same warm machine: both
-#     runs go on from their last checkpoints for MINUTES more (train.py --resume), then export
+# One GPU call: HIKER's two skill models side by side (2,048 worlds each), their actors
+# exported, curves, logs and policies packed into $OUT/skills.tar.gz. runs/export/skillK:
+# the kept checkpoint of best windowed training success; skillK_last: the last one.
+#   bash bench/gpu_skills.sh MINUTES [extra --set overrides...]
+#   FINETUNE=M2 bash bench/gpu_skills.sh ...   then a second stage of M2 minutes from each
+#     last export (the CPU skill-2 fine-tune's recipe: fresh critics, actor rate 1e-4, BC
+#     restarted), every 10th iteration kept and exported to runs/export/skillK_ft/ITER
+#   bash bench/gpu_skills.sh resume MINUTES   a later call, same warm machine: the runs
+#     (the _ft ones if there) go on (--resume)
 set -uo pipefail
 out="${OUT:-out}"; mkdir -p "$out"
 mode=train
@@ -17,35 +16,42 @@ minutes="${1:-6}"; shift || true
 source "$(dirname "$0")/gpu_setup.sh"
 export XLA_PYTHON_CLIENT_MEM_FRACTION=0.42
 chains="${CHAINS:-1 2}"  # CHAINS=2: skill model 2 alone
-if [ $mode = resume ]; then
+common="num_envs=2048 bc_strength=1.0 bc_steps=4000000 checkpoint_every_iterations=5 keep_checkpoints=20 log_every_iterations=5 total_env_steps=100000000"
+train() {  # STAGE [overrides]: each chain's run, side by side
+  local stage=$1; shift
   for k in $chains; do
-    [ -f runs/skill$k/config.json ] || { echo "runs/skill$k is not here: the machine was not kept warm since the first call"; exit 2; }
-    ( time python3 train.py --resume runs/skill$k --no-progress --set max_minutes=$minutes ) > "$out/train_skill${k}_resume.log" 2>&1 &
-  done
-  wait
-  for k in $chains; do grep -v -i warp "$out/train_skill${k}_resume.log" | grep -v '^  "' | tail -8; done
+    if [ $stage = resume ]; then run=runs/skill$k; [ -d ${run}_ft ] && run=${run}_ft
+      [ -f $run/config.json ] || { echo "$run is not here: the machine went cold since the first call"; exit 2; }
+      args="--resume $run --set max_minutes=$minutes"
+    elif [ $stage = ft ]; then args="--config skill$k --out runs/skill${k}_ft --set $common max_minutes=$FINETUNE init_from=runs/export/skill${k}_last bc_pretrain_steps=0 actor_learning_rate=0.0001 checkpoint_every_iterations=10 keep_checkpoints=100 demos=runs/demos/chain${k}_200.npz $*"
+    else args="--config skill$k --out runs/skill$k --set $common max_minutes=$minutes bc_pretrain_steps=20000 init_log_std=-2.0 demos=runs/demos/chain${k}_200.npz $*"; fi
+    ( time python3 train.py --no-progress $args ) > "$out/train_skill${k}_$stage.log" 2>&1 &
+  done; wait
+  for k in $chains; do grep -v -i warp "$out/train_skill${k}_$stage.log" | grep -v '^  "' | tail -6; done
+}
+export_first() {  # stage 1's best and last checkpoints of chain K
+  rm -rf runs/export/skill$1 runs/export/skill$1_last
+  python3 -m hiker_jax.policy_io --run runs/skill$1 --out runs/export/skill$1 --checkpoint best > /tmp/export$1.log 2>&1 \
+    || python3 -m hiker_jax.policy_io --run runs/skill$1 --out runs/export/skill$1 >> /tmp/export$1.log 2>&1
+  grep -v -i warp /tmp/export$1.log
+  python3 -m hiker_jax.policy_io --run runs/skill$1 --out runs/export/skill$1_last 2>&1 | grep -v -i warp; }
+export_all() {  # RUN OUT: every kept checkpoint of RUN to OUT/ITER, in one process
+  python3 -c "import sys; from hiker_jax import policy_io as p
+for i in p.checkpoint_iterations(sys.argv[1]): p.export_policy(p.load_policy(sys.argv[1], checkpoint=i), f'{sys.argv[2]}/{i}')" "$@" 2>&1 | grep -v -i warp; }
+if [ $mode = resume ]; then train resume; for k in $chains; do [ -d runs/skill${k}_ft ] || export_first $k; done
 else
-mkdir -p runs/demos
-# Demonstrations: the scripted expert, 200 successful episodes per manipulation at 0.5 cm.
-[ -f runs/demos/chain1_200.npz ] || [ "$chains" = 2 ] || python3 -m envs.lab.demos --subtasks 1 3 5 7 --episodes 200 --noise 0.5 --seed 1 --out runs/demos/chain1_200.npz 2>&1 | grep -v -i warp &
-[ -f runs/demos/chain2_200.npz ] || [ "$chains" = 1 ] || python3 -m envs.lab.demos --subtasks 2 4 6 --episodes 200 --noise 0.5 --seed 2 --out runs/demos/chain2_200.npz 2>&1 | grep -v -i warp &
-wait
-common="num_envs=2048 max_minutes=$minutes bc_pretrain_steps=20000 bc_strength=1.0 bc_steps=4000000 init_log_std=-2.0 checkpoint_every_iterations=5 keep_checkpoints=20 log_every_iterations=5 total_env_steps=100000000"
-for k in $chains; do
-  ( time python3 train.py --config skill$k --out runs/skill$k --no-progress \
-      --set $common demos=runs/demos/chain${k}_200.npz "$@" ) > "$out/train_skill$k.log" 2>&1 &
-done
-wait
-for k in $chains; do grep -v -i warp "$out/train_skill$k.log" | grep -v '^  "' | tail -8; done
+  mkdir -p runs/demos  # the expert's 200 successful episodes per manipulation, 0.5 cm
+  for k in $chains; do sub=$([ $k = 1 ] && echo 1 3 5 7 || echo 2 4 6)
+    [ -f runs/demos/chain${k}_200.npz ] || python3 -m envs.lab.demos --subtasks $sub --episodes 200 --noise 0.5 --seed $k --out runs/demos/chain${k}_200.npz 2>&1 | grep -v -i warp &
+  done
+  wait; train first "$@"
+  for k in $chains; do rm -rf runs/skill${k}_ft; export_first $k; done
+  [ -n "${FINETUNE:-}" ] && train ft "$@" total_env_steps=100000000
 fi
-rm -rf runs/export/skill1 runs/export/skill2 runs/export/skill1_last runs/export/skill2_last
+files=runs/export
 for k in $chains; do
-  python3 -m hiker_jax.policy_io --run runs/skill$k --out runs/export/skill$k --checkpoint best > /tmp/export$k.log 2>&1 \
-    || python3 -m hiker_jax.policy_io --run runs/skill$k --out runs/export/skill$k >> /tmp/export$k.log 2>&1
-  grep -v -i warp /tmp/export$k.log
-  python3 -m hiker_jax.policy_io --run runs/skill$k --out runs/export/skill${k}_last 2>&1 | grep -v -i warp
+  [ -d runs/skill${k}_ft ] && { rm -rf runs/export/skill${k}_ft; export_all runs/skill${k}_ft runs/export/skill${k}_ft; files="$files runs/skill${k}_ft/metrics.csv"; }
+  files="$files runs/skill$k/bc_pretrain_loss.csv runs/skill$k/config.json runs/skill$k/metrics.csv runs/skill$k/reward_curves.png"
 done
-files=runs/export; for k in $chains; do files="$files runs/skill$k/bc_pretrain_loss.csv runs/skill$k/config.json runs/skill$k/metrics.csv runs/skill$k/reward_curves.png"; done
 tar czf "$out/skills.tar.gz" $files 2>&1
-ls -la "$out"
-echo "=== done $(date -u +%T)"
+ls -la "$out"; echo "=== done $(date -u +%T)"
