@@ -40,7 +40,7 @@ class TrainConfig:
     # Skill episodes: this share of placed starts draws home apart from the hand and closes
     # the fingers in half of them, as a chain's handover does (envs/lab/env.py, LabEnv).
     apart_start_fraction: float = 0.0
-    init_from: str = ""  # fine-tuning: a run dir (its latest checkpoint's learned parts) or an exported policy (its actor)
+    init_from: str = ""  # fine-tuning: a run dir (its latest checkpoint's learned parts) or an export (its actor)
     demos: str = DEFAULT_DEMOS["skill1"]
     # Skills: behaviour cloning reads this set instead of `demos` (e.g. python -m
     # hiker_jax.dagger: the learner's states labelled by the expert); GAIL keeps `demos`.
@@ -70,8 +70,6 @@ class TrainConfig:
     total_env_steps: int = 16_000_000  # ROMAN trained each skill for 16 M to 320 M steps
     learning_rate: float = 3e-4
     # The actor's (and log std's) Adam rate; None: learning_rate (the critics keep that).
-    # For a narrow policy (std e^-2) after a BC start; 3e-5 against 3e-4 changed little
-    # over 0.1 M CPU env steps (results/cpu-2026-12-12/bc_start_study.json.gz).
     actor_learning_rate: Optional[float] = None
     # True: the PPO Adam rates (actor and critics) fall linearly to 0 over total_env_steps
     # and stay there (CleanRL's anneal_lr); behaviour cloning keeps its own decay (bc_steps).
@@ -94,6 +92,9 @@ class TrainConfig:
     # --- behaviour cloning -------------------------------------------------------------
     bc_strength: float = 0.5
     bc_steps: int = 800_000
+    # BC's weight falls linearly to this share and stays (0: BC ends at bc_steps; skill
+    # 2's GPU fine-tune collapsed within 10 iterations of that).
+    bc_floor: float = 0.0
     # Optional supervised start (not in ROMAN/ML-Agents): this many BC steps on the demos,
     # minibatches of the PPO minibatch size, before the first rollout; the observation
     # normaliser starts from the demonstration states. 0 = off.
@@ -371,7 +372,7 @@ def validate(config: TrainConfig) -> None:
     for key in ("learning_rate", "gail_learning_rate", "clip_epsilon"):
         if not getattr(config, key) > 0:
             raise ConfigError(f"{key}={getattr(config, key)} must be > 0")
-    for key in ("gamma", "gae_lambda"):
+    for key in ("gamma", "gae_lambda", "bc_floor"):
         if not 0.0 <= getattr(config, key) <= 1.0:
             raise ConfigError(f"{key}={getattr(config, key)} must be in [0, 1]")
 

@@ -115,6 +115,7 @@ def test_bad_input_raises_one_line_config_error(fn, arg, expected):
     ({"unroll_length": 0}, "must be a positive integer"),
     ({"played_start_fraction": 1.5}, "must lie in [0, 1]"),
     ({"apart_start_fraction": -0.1}, "must lie in [0, 1]"),
+    ({"bc_floor": 1.5}, "bc_floor=1.5 must be in [0, 1]"),
 ])
 def test_bad_values_are_rejected(overrides, expected):
     with pytest.raises(configs.ConfigError, match=None) as e:

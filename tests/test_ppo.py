@@ -60,6 +60,8 @@ def test_bc_decay_schedule():
     assert float(bc.bc_decay(jnp.array(400_000), 800_000)) == pytest.approx(0.5)
     assert float(bc.bc_decay(jnp.array(900_000), 800_000)) == 0.0
     assert float(bc.bc_decay(jnp.array(5), 0)) == 0.0
+    for steps, weight in ((400_000, 0.5), (780_000, 0.05), (9_000_000, 0.05)):  # bc_floor
+        assert float(bc.bc_decay(jnp.array(steps), 800_000, 0.05)) == pytest.approx(weight)
     assert float(bc.bc_loss(jnp.array([[1.0, 0.0]]), jnp.array([[0.0, 0.0]]))) == pytest.approx(0.5)
 
 

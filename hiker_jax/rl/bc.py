@@ -71,11 +71,12 @@ class Demonstrations:
         }
 
 
-def bc_decay(env_steps: jax.Array, steps: int) -> jax.Array:
-    """max(0, 1 - env_steps / steps): ML-Agents' linear learning-rate decay (0 if steps <= 0)."""
+def bc_decay(env_steps: jax.Array, steps: int, floor: float = 0.0) -> jax.Array:
+    """max(floor, 1 - env_steps / steps): ML-Agents' linear learning-rate decay (floor 0),
+    held at `floor` once it gets there (floor if steps <= 0)."""
     if steps <= 0:
-        return jnp.zeros((), jnp.float32)
-    return jnp.clip(1.0 - env_steps.astype(jnp.float32) / float(steps), 0.0, 1.0)
+        return jnp.full((), floor, jnp.float32)
+    return jnp.clip(1.0 - env_steps.astype(jnp.float32) / float(steps), floor, 1.0)
 
 
 def bc_optimizer(learning_rate: float, strength: float) -> optax.GradientTransformation:

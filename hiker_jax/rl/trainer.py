@@ -254,7 +254,7 @@ class Trainer:
             "advantage": advantage, "subtask": subtask,
             "value_e": v_e, "value_i": v_i, "target_e": flat(target_e), "target_i": flat(target_i),
         }
-        bc_decay = bc.bc_decay(ts.env_steps, cfg.bc_steps) if cfg.bc_strength > 0 else jnp.zeros(())
+        bc_decay = bc.bc_decay(ts.env_steps, cfg.bc_steps, cfg.bc_floor) if cfg.bc_strength > 0 else jnp.zeros(())
         # 0 during the critic warm-up: the actor's gradients (and BC steps) are zeroed and
         # its optimiser states held, so its parameters do not move and its Adam starts
         # afresh after the warm-up (an Adam whose step count ran on with zero gradients
