@@ -8,7 +8,7 @@
      intrinsic critic) and the combined advantage A = A_e + A_i (ML-Agents' way of
      summing reward signals);
   3. num_epochs x num_minibatches Adam steps on the PPO loss, each followed by one
-     behaviour-cloning step on the actor (its own Adam, rate decaying to 0 over bc_steps),
+     behaviour-cloning step on the actor (its own Adam, rate decaying over bc_steps to bc_floor),
      each network's `update` (DyKAN: Algorithm 1; KAN: grid refit from the rollout's
      states; identity for MLPs) and one discriminator step on the same policy minibatch
      and a demo batch. `update`'s step counts optimiser steps, as ML-Agents counts the
