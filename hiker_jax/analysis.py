@@ -512,7 +512,7 @@ def load_networks(path: str) -> NetworkSet:
 
     policy = policy_io.load_policy(path)
     networks = {"actor": (policy.agent.actor, {"params": policy.actor_params, **policy.actor_state})}
-    if not os.path.isdir(os.path.join(path, policy_io.POLICY_SUBDIR)):
+    if not policy_io.is_exported(path):
         state_dir = _latest_train_state(path)
         if state_dir is not None:
             with ocp.StandardCheckpointer() as ckptr:

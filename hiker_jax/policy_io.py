@@ -8,9 +8,12 @@ skills inside the planner's environment and by evaluation.
 Two on-disk forms, both a directory with the run's `config.json`:
   run directory    RUN/config.json + RUN/checkpoints/<iteration>/ (the full training
                    state of hiker_jax.checkpoint; the latest iteration is used)
-  exported policy  DIR/config.json + DIR/policy/ (orbax: actor, log_std, actor_state,
-                   obs_stats) + DIR/policy.json (where it came from). Small: this is
-                   what is shipped under hiker_jax/checkpoints/.
+  exported policy  DIR/config.json + DIR/policy.msgpack (flax.serialization: actor,
+                   log_std, actor_state, obs_stats) + DIR/policy.json (where it came
+                   from). Small (one file of arrays): what is shipped under
+                   hiker_jax/checkpoints/. Exports made before 2026-12-22 hold the same
+                   arrays as an orbax directory DIR/policy/; they still load, and
+                   `--repack DIR` rewrites one in the one-file form, bit for bit.
 A hierarchy (what evaluate.py loads) is DIR/planner/ + DIR/skill1/ .. DIR/skillK/
 (exported policies, K = 2 for HIKER, 7 for ROMAN), or a planner's run directory whose
 config names its skills' directories. Export a trained hierarchy for shipping with
@@ -25,6 +28,7 @@ import dataclasses
 import json
 import math
 import os
+import shutil
 import sys
 from typing import Any, Optional, Sequence
 
@@ -32,11 +36,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import orbax.checkpoint as ocp
+from flax import serialization
 
 from hiker_jax import configs
 from hiker_jax.rl import normalize
 
-POLICY_SUBDIR = "policy"
+POLICY_FILE = "policy.msgpack"  # an export's arrays
+POLICY_SUBDIR = "policy"  # the same arrays in an export's older (orbax) form
 
 
 class PolicyLoadError(FileNotFoundError):
@@ -100,6 +106,22 @@ def _restore(directory: str):
         return ckptr.restore(os.path.abspath(directory))
 
 
+def is_exported(path: str) -> bool:
+    """`path` is an exported policy (either form) rather than a run directory."""
+    return (os.path.isfile(os.path.join(path, POLICY_FILE))
+            or os.path.isdir(os.path.join(path, POLICY_SUBDIR)))
+
+
+def _read_exported(path: str) -> dict:
+    """An export's arrays as saved (weights still encoded): {actor, actor_state, log_std,
+    obs_stats{count, mean, m2}}, from policy.msgpack or the older policy/ directory."""
+    file = os.path.join(path, POLICY_FILE)
+    if os.path.isfile(file):
+        with open(file, "rb") as f:
+            return serialization.msgpack_restore(f.read())
+    return _restore(os.path.join(path, POLICY_SUBDIR))
+
+
 def checkpoint_iterations(path: str) -> list[int]:
     """The iterations of the checkpoints kept in run directory `path`, ascending."""
     root = os.path.join(path, "checkpoints")
@@ -153,12 +175,11 @@ def best_checkpoint(path: str, key: str = "success/mean", episode_cap: int = 0) 
 
 def _arrays_from_dir(path: str, hint: str, checkpoint: Optional[int] = None) -> tuple[dict, int]:
     """{actor, actor_state, log_std, obs_stats{count, mean, m2}} and the training step."""
-    exported = os.path.join(path, POLICY_SUBDIR)
-    if os.path.isdir(exported):
+    if is_exported(path):
         if checkpoint is not None:
             raise PolicyLoadError(f"{path}: an exported policy has one checkpoint; iteration "
                                   f"{checkpoint} can only be chosen in a run directory")
-        raw = _restore(exported)
+        raw = _read_exported(path)
         raw["actor"] = _decode_weights(raw["actor"])  # float16 / int8 exports compute in float32
         meta_path = os.path.join(path, "policy.json")
         step = json.load(open(meta_path)).get("step", -1) if os.path.exists(meta_path) else -1
@@ -166,7 +187,7 @@ def _arrays_from_dir(path: str, hint: str, checkpoint: Optional[int] = None) -> 
     latest = _checkpoint_dir(path, checkpoint)
     if latest is None:
         raise PolicyLoadError(
-            f"{path}: no checkpoint (neither {POLICY_SUBDIR}/ nor checkpoints/<iteration>/){hint}")
+            f"{path}: no checkpoint (neither {POLICY_FILE} nor checkpoints/<iteration>/){hint}")
     step, directory = latest
     # CheckpointManager keeps the single item under "default"; the TrainState restores as
     # nested dicts of its fields.
@@ -323,21 +344,29 @@ def _decode_weights(tree):
     return x.astype(np.float32) if np.issubdtype(x.dtype, np.floating) else x
 
 
+def _write_arrays(out_dir: str, tree: dict) -> None:
+    """tree as out_dir/policy.msgpack, atomically (a temporary file renamed into place)."""
+    target = os.path.join(out_dir, POLICY_FILE)
+    partial = target + ".partial"
+    with open(partial, "wb") as f:
+        f.write(serialization.msgpack_serialize(jax.device_get(tree)))
+    os.replace(partial, target)
+
+
 def export_policy(policy: Policy, out_dir: str, config: Optional[configs.TrainConfig] = None,
                   weights_dtype: str = "float32") -> str:
-    """Write the small inference copy of `policy` to out_dir (config.json, policy/, policy.json).
-    config: what to write as config.json (default: the policy's own). weights_dtype
-    "float16" stores the actor's parameters at half size, "int8" its weight matrices at a
-    quarter (per-column scales; what is shipped for ROMAN's 3 x 256 MLPs, to keep the
-    package small); they load as float32, so the shipped policy is the rounded one (its
-    evaluation numbers are of that policy). The grid state, log-std and normaliser stay
-    float32."""
+    """Write the small inference copy of `policy` to out_dir (config.json, policy.msgpack,
+    policy.json). config: what to write as config.json (default: the policy's own).
+    weights_dtype "float16" stores the actor's parameters at half size, "int8" its weight
+    matrices at a quarter (per-column scales; what is shipped for ROMAN's 3 x 256 MLPs, to
+    keep the package small); they load as float32, so the shipped policy is the rounded
+    one (its evaluation numbers are of that policy). The grid state, log-std and
+    normaliser stay float32."""
     if weights_dtype not in WEIGHT_DTYPES:
         raise ValueError(f"weights_dtype {weights_dtype!r}; valid: {', '.join(WEIGHT_DTYPES)}")
+    if is_exported(out_dir):
+        raise FileExistsError(f"{out_dir} holds an exported policy; remove it or export elsewhere")
     os.makedirs(out_dir, exist_ok=True)
-    target = os.path.abspath(os.path.join(out_dir, POLICY_SUBDIR))
-    if os.path.exists(target):
-        raise FileExistsError(f"{target} exists; remove it or export elsewhere")
     tree = {
         "actor": _encode_weights(jax.device_get(policy.actor_params), weights_dtype),
         "actor_state": jax.device_get(policy.actor_state),
@@ -345,14 +374,36 @@ def export_policy(policy: Policy, out_dir: str, config: Optional[configs.TrainCo
         "obs_stats": {"count": np.asarray(policy.obs_stats.count), "mean": np.asarray(policy.obs_stats.mean),
                       "m2": np.asarray(policy.obs_stats.m2)},
     }
-    with ocp.StandardCheckpointer() as ckptr:
-        ckptr.save(target, tree)
+    _write_arrays(out_dir, tree)
     with open(os.path.join(out_dir, "config.json"), "w") as f:
         json.dump((config or policy.config).to_dict(), f, indent=2)
     with open(os.path.join(out_dir, "policy.json"), "w") as f:
         json.dump({"source": policy.source, "step": policy.step, "observation_size": policy.observation_size,
                    "action_size": policy.action_size, "weights_dtype": weights_dtype}, f, indent=2)
     return out_dir
+
+
+def repack_export(path: str) -> bool:
+    """Rewrite an export's older policy/ directory (orbax) as policy.msgpack with the same
+    arrays, bit for bit (checked before the directory is removed). False when `path` is
+    already in the one-file form; a PolicyLoadError when it is no export."""
+    legacy = os.path.join(path, POLICY_SUBDIR)
+    if os.path.isfile(os.path.join(path, POLICY_FILE)) and not os.path.isdir(legacy):
+        return False
+    if not os.path.isdir(legacy):
+        raise PolicyLoadError(f"{path}: no exported policy ({POLICY_FILE} or {POLICY_SUBDIR}/) to repack")
+    tree = jax.device_get(_restore(legacy))
+    _write_arrays(path, tree)
+    with open(os.path.join(path, POLICY_FILE), "rb") as f:
+        back = serialization.msgpack_restore(f.read())
+    same = (jax.tree_util.tree_structure(back) == jax.tree_util.tree_structure(tree) and all(
+        np.asarray(a).dtype == np.asarray(b).dtype and np.array_equal(a, b)
+        for a, b in zip(jax.tree.leaves(tree), jax.tree.leaves(back))))
+    if not same:
+        os.remove(os.path.join(path, POLICY_FILE))
+        raise PolicyLoadError(f"{path}: the repacked arrays differ from {POLICY_SUBDIR}/; left as it was")
+    shutil.rmtree(legacy)
+    return True
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -428,11 +479,14 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(
         prog="python -m hiker_jax.policy_io",
         description="Export trained policies for shipping: a hierarchy (planner + its skills) "
-                    "or one skill run.")
+                    "or one skill run; or repack older exports into the one-file form.")
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--planner-run", help="a planner's run directory (exports planner/ and skill1..K/)")
     src.add_argument("--run", help="one skill's run directory (exports its actor only)")
-    p.add_argument("--out", required=True, help="e.g. hiker_jax/checkpoints/hiker")
+    src.add_argument("--repack", nargs="+", metavar="DIR",
+                     help="exports (or hierarchies of them) whose arrays are an orbax policy/ "
+                          "directory: rewrite each as policy.msgpack, same arrays bit for bit")
+    p.add_argument("--out", help="e.g. hiker_jax/checkpoints/hiker (with --planner-run / --run)")
     p.add_argument("--weights-dtype", choices=WEIGHT_DTYPES, default="float32",
                    help="float16 halves the files, int8 quarters the weight matrices (loaded back as float32)")
     p.add_argument("--checkpoint", default="latest",
@@ -440,6 +494,24 @@ def main(argv=None) -> int:
                         "training success in metrics.csv, from the first skill episode cap on) "
                         "or an iteration number")
     args = p.parse_args(argv)
+    if args.repack:
+        if args.out or args.checkpoint != "latest":
+            p.error("--repack rewrites exports in place: no --out or --checkpoint")
+        try:
+            for path in args.repack:
+                parts = sorted(os.path.join(path, d) for d in os.listdir(path)
+                               if os.path.isdir(os.path.join(path, d, POLICY_SUBDIR))
+                               or os.path.isfile(os.path.join(path, d, POLICY_FILE))) \
+                    if os.path.isdir(path) and not is_exported(path) else [path]
+                if not parts:
+                    p.error(f"{path}: neither an exported policy nor a hierarchy of them")
+                for part in parts:
+                    print(f"{part}: {'repacked' if repack_export(part) else 'already one file'}")
+        except (PolicyLoadError, OSError) as e:
+            p.error(str(e))
+        return 0
+    if not args.out:
+        p.error("--out is required with --planner-run / --run")
     try:
         if args.planner_run:
             if args.checkpoint != "latest":

@@ -142,8 +142,7 @@ def is_exported_policy(source_dir: str) -> bool:
     """An exported policy (policy_io; actor only) rather than a run with training checkpoints."""
     from hiker_jax import policy_io
 
-    return (not os.path.isdir(os.path.join(source_dir, "checkpoints"))
-            and os.path.isdir(os.path.join(source_dir, policy_io.POLICY_SUBDIR)))
+    return not os.path.isdir(os.path.join(source_dir, "checkpoints")) and policy_io.is_exported(source_dir)
 
 
 def init_actor_from_policy(source_dir: str, fresh: TrainState) -> TrainState:
