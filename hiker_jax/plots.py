@@ -184,40 +184,45 @@ def plot_reward_curves(csv_path: str, png_path: str) -> None:
     plt.close(fig)
 
 
-def plot_staged_runs(panels: Mapping[str, Sequence[tuple[str, str]]], metric: str = "success",
-                     ylabel: str = "training success rate"):
+def plot_staged_runs(panels: Mapping[str, Sequence[tuple[str, str]]], metrics: Sequence[str] = ("reward", "success")):
     """Runs trained in stages (a fine-tune started from an earlier run's export, whose env
     step counter starts again at 0) as one curve per manipulation against the summed env
-    steps: panels {title: [(stage label, metrics.csv path), ...]}, one panel per skill
-    model, a dotted line where a stage starts. Windowed columns where a run has them."""
+    steps: panels {title: [(stage label, metrics.csv path), ...]}, one column per skill
+    model, one row per metric, a dotted line where a stage starts. Windowed columns where
+    a run has them."""
     plt = _pyplot()
-    fig, axes = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 3.6), squeeze=False)
-    for ax, (title, stages) in zip(axes[0], panels.items()):
-        offset, colours = 0.0, {}
-        for number, (label, path) in enumerate(stages):
-            columns = read_metrics(path)
-            prefix = metric_prefix(columns, metric)
-            if number:
-                ax.axvline(offset, color="0.5", ls=":", lw=1)
-                ax.text(offset, 0.98, f" {label}", fontsize=7, va="top", transform=ax.get_xaxis_transform())
-            elif len(stages) > 1:
-                ax.text(0.01, 0.98, label, fontsize=7, va="top", transform=ax.transAxes)
-            last = offset
-            for key in curve_keys(columns, prefix):
-                x, y = series(columns, prefix + key)
-                if not len(x):
-                    continue
-                line, = ax.plot(x + offset, y, lw=2.0 if key == "mean" else 1.0, color=colours.get(key),
-                                label=None if key in colours else manipulation_label(key))
-                colours[key] = line.get_color()
-                last = max(last, offset + x[-1])
-            offset = last
-        ax.set(title=title, xlabel="environment steps (summed over the stages)", ylabel=ylabel)
-        if metric == "success":
-            ax.set_ylim(-0.02, 1.08)
-        ax.xaxis.set_major_formatter(_millions)
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="lower right")
+    ylabels = {"reward": "episode extrinsic return", "success": "training success rate"}
+    fig, axes = plt.subplots(len(metrics), len(panels), figsize=(5.2 * len(panels), 3.0 * len(metrics)),
+                             squeeze=False, sharex="col")
+    for col, (title, stages) in enumerate(panels.items()):
+        logs = [(label, read_metrics(path)) for label, path in stages]
+        for row, metric in enumerate(metrics):
+            ax, offset, colours = axes[row, col], 0.0, {}
+            for number, (label, columns) in enumerate(logs):
+                prefix = metric_prefix(columns, metric)
+                if number:
+                    ax.axvline(offset, color="0.5", ls=":", lw=1)
+                    ax.text(offset, 0.98, f" {label}", fontsize=7, va="top", transform=ax.get_xaxis_transform())
+                elif len(logs) > 1:
+                    ax.text(0.01, 0.98, label, fontsize=7, va="top", transform=ax.transAxes)
+                last = offset
+                for key in curve_keys(columns, prefix):
+                    x, y = series(columns, prefix + key)
+                    if not len(x):
+                        continue
+                    line, = ax.plot(x + offset, y, lw=2.0 if key == "mean" else 1.0, color=colours.get(key),
+                                    label=None if key in colours else manipulation_label(key))
+                    colours[key] = line.get_color()
+                    last = max(last, offset + x[-1])
+                offset = last
+            ax.set(ylabel=ylabels.get(metric, metric), title=title if row == 0 else None)
+            if metric == "success":
+                ax.set_ylim(-0.02, 1.08)
+            ax.xaxis.set_major_formatter(_millions)
+            ax.grid(alpha=0.3)
+            if row == len(metrics) - 1:
+                ax.set_xlabel("environment steps (summed over the stages)")
+                ax.legend(fontsize=7, loc="lower right")
     fig.tight_layout()
     return fig
 

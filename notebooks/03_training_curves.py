@@ -95,6 +95,30 @@ else:
     print("no skill_eval JSON under", LOGS)
 
 # %% [markdown]
+# ## HIKER's skills trained on the GPU, in stages
+# The skill models trained on one GPU (README, "Trained on the GPU"): skill model 1 in one
+# run, skill model 2 in two, the second a fine-tune from the first's last export (its env
+# step counter starts again, so the curves are drawn against the steps summed over the
+# stages). Windowed return and success of the stochastic training policy (a step where
+# a call's run was resumed: its window of episodes starts again); the shipped exports of
+# both are in hiker_jax/checkpoints/gpu_skills/.
+
+# %%
+STAGED = {
+    "skill model 1 (H100, 11 min)": [("", "h100-2026-12-21/skill1")],
+    "skill model 2 (H100 271 s, then H200 820 s)": [("stage 1", "h100-2026-12-21/skill2_stage1"),
+                                                     ("stage 2: fine-tune", "h200-2026-12-21/skill2_stage2")],
+}
+found = {title: [(label, os.path.join(root, rel, "metrics.csv")) for label, rel in stages]
+         for title, stages in STAGED.items()
+         for root in LOGS if all(plots.has_metrics(os.path.join(root, rel)) for _, rel in stages)}
+if found:
+    fig = plots.plot_staged_runs(found)
+    plots.show(fig, f"{FIGURES}/gpu_skill_curves.png")
+else:
+    print("the GPU skill runs are not under", LOGS)
+
+# %% [markdown]
 # ## The planner's curves
 # A planner's run logs its long-horizon episodes the same way; shown: the success rate
 # over all its episodes (the `mean` column), one line per run (the runs differ in machine,

@@ -29,7 +29,7 @@ FIGURES = {
     "02_dykan": ["dykan_basis.png", "dykan_dyt_bounds.png", "dykan_edges.png", "dykan_low_rank.png",
                  "dykan_growth.png"],
     "03_training_curves": ["fig4_reward_curves.png", "skill_success.png",
-                           "planner_success_curve.png"],
+                           "planner_success_curve.png", "gpu_skill_curves.png"],
     "04_hidden_states": ["fig5_tsne.png"],
     "05_long_horizon": ["fig6_heatmap.png"],
 }
