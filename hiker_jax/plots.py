@@ -196,16 +196,18 @@ def plot_staged_runs(panels: Mapping[str, Sequence[tuple[str, str]]], metrics: S
                              squeeze=False, sharex="col")
     for col, (title, stages) in enumerate(panels.items()):
         logs = [(label, read_metrics(path)) for label, path in stages]
+        # each stage starts where the one before logged its last env step (every row alike)
+        ends = np.cumsum([np.nanmax(c["env_steps"]) if len(c.get("env_steps", [])) else 0.0 for _, c in logs])
+        offsets = np.concatenate([[0.0], ends[:-1]])
         for row, metric in enumerate(metrics):
-            ax, offset, colours = axes[row, col], 0.0, {}
-            for number, (label, columns) in enumerate(logs):
+            ax, colours = axes[row, col], {}
+            for number, ((label, columns), offset) in enumerate(zip(logs, offsets)):
                 prefix = metric_prefix(columns, metric)
                 if number:
                     ax.axvline(offset, color="0.5", ls=":", lw=1)
                     ax.text(offset, 0.98, f" {label}", fontsize=7, va="top", transform=ax.get_xaxis_transform())
                 elif len(logs) > 1:
                     ax.text(0.01, 0.98, label, fontsize=7, va="top", transform=ax.transAxes)
-                last = offset
                 for key in curve_keys(columns, prefix):
                     x, y = series(columns, prefix + key)
                     if not len(x):
@@ -213,8 +215,6 @@ def plot_staged_runs(panels: Mapping[str, Sequence[tuple[str, str]]], metrics: S
                     line, = ax.plot(x + offset, y, lw=2.0 if key == "mean" else 1.0, color=colours.get(key),
                                     label=None if key in colours else manipulation_label(key))
                     colours[key] = line.get_color()
-                    last = max(last, offset + x[-1])
-                offset = last
             ax.set(ylabel=ylabels.get(metric, metric), title=title if row == 0 else None)
             if metric == "success":
                 ax.set_ylim(-0.02, 1.08)

@@ -117,9 +117,21 @@ def _read_exported(path: str) -> dict:
     obs_stats{count, mean, m2}}, from policy.msgpack or the older policy/ directory."""
     file = os.path.join(path, POLICY_FILE)
     if os.path.isfile(file):
-        with open(file, "rb") as f:
-            return serialization.msgpack_restore(f.read())
+        try:
+            with open(file, "rb") as f:
+                return serialization.msgpack_restore(f.read())
+        except Exception as e:  # msgpack's errors (truncated, not msgpack) share no base class
+            raise PolicyLoadError(f"{file}: unreadable ({type(e).__name__}: {e})") from None
     return _restore(os.path.join(path, POLICY_SUBDIR))
+
+
+def _same_arrays(a, b) -> bool:
+    """Same tree structure and, leaf by leaf, the same shape, dtype and bytes."""
+    if jax.tree_util.tree_structure(a) != jax.tree_util.tree_structure(b):
+        return False
+    return all(np.asarray(x).shape == np.asarray(y).shape and np.asarray(x).dtype == np.asarray(y).dtype
+               and np.asarray(x).tobytes() == np.asarray(y).tobytes()
+               for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)))
 
 
 def checkpoint_iterations(path: str) -> list[int]:
@@ -345,12 +357,21 @@ def _decode_weights(tree):
 
 
 def _write_arrays(out_dir: str, tree: dict) -> None:
-    """tree as out_dir/policy.msgpack, atomically (a temporary file renamed into place)."""
-    target = os.path.join(out_dir, POLICY_FILE)
-    partial = target + ".partial"
-    with open(partial, "wb") as f:
-        f.write(serialization.msgpack_serialize(jax.device_get(tree)))
-    os.replace(partial, target)
+    """tree as out_dir/policy.msgpack, atomically: written to a temporary file beside it,
+    synced, then renamed into place (a reader sees the whole file or none)."""
+    import tempfile
+
+    handle, partial = tempfile.mkstemp(dir=out_dir, prefix=f".{POLICY_FILE}.", suffix=".partial")
+    try:
+        with os.fdopen(handle, "wb") as f:
+            f.write(serialization.msgpack_serialize(jax.device_get(tree)))
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(partial, os.path.join(out_dir, POLICY_FILE))
+    except BaseException:
+        if os.path.exists(partial):
+            os.remove(partial)
+        raise
 
 
 def export_policy(policy: Policy, out_dir: str, config: Optional[configs.TrainConfig] = None,
@@ -374,36 +395,52 @@ def export_policy(policy: Policy, out_dir: str, config: Optional[configs.TrainCo
         "obs_stats": {"count": np.asarray(policy.obs_stats.count), "mean": np.asarray(policy.obs_stats.mean),
                       "m2": np.asarray(policy.obs_stats.m2)},
     }
-    _write_arrays(out_dir, tree)
     with open(os.path.join(out_dir, "config.json"), "w") as f:
         json.dump((config or policy.config).to_dict(), f, indent=2)
     with open(os.path.join(out_dir, "policy.json"), "w") as f:
         json.dump({"source": policy.source, "step": policy.step, "observation_size": policy.observation_size,
                    "action_size": policy.action_size, "weights_dtype": weights_dtype}, f, indent=2)
+    _write_arrays(out_dir, tree)  # last: a folder with policy.msgpack is a whole export
     return out_dir
 
 
 def repack_export(path: str) -> bool:
     """Rewrite an export's older policy/ directory (orbax) as policy.msgpack with the same
     arrays, bit for bit (checked before the directory is removed). False when `path` is
-    already in the one-file form; a PolicyLoadError when it is no export."""
-    legacy = os.path.join(path, POLICY_SUBDIR)
-    if os.path.isfile(os.path.join(path, POLICY_FILE)) and not os.path.isdir(legacy):
-        return False
+    already in the one-file form; a PolicyLoadError when it is no export, or when it holds
+    both forms with different arrays (then nothing is changed)."""
+    legacy, file = os.path.join(path, POLICY_SUBDIR), os.path.join(path, POLICY_FILE)
+    if not os.path.isdir(path):
+        raise PolicyLoadError(f"{path}: no such directory")
     if not os.path.isdir(legacy):
+        if os.path.isfile(file):
+            return False
         raise PolicyLoadError(f"{path}: no exported policy ({POLICY_FILE} or {POLICY_SUBDIR}/) to repack")
     tree = jax.device_get(_restore(legacy))
+    if os.path.isfile(file):  # both forms: the one-file form is what loads; keep it if it agrees
+        if not _same_arrays(tree, _read_exported(path)):
+            raise PolicyLoadError(f"{path}: {POLICY_FILE} and {POLICY_SUBDIR}/ hold different arrays; "
+                                  "left as it was (remove the one you do not want)")
+        shutil.rmtree(legacy)
+        return True
     _write_arrays(path, tree)
-    with open(os.path.join(path, POLICY_FILE), "rb") as f:
-        back = serialization.msgpack_restore(f.read())
-    same = (jax.tree_util.tree_structure(back) == jax.tree_util.tree_structure(tree) and all(
-        np.asarray(a).dtype == np.asarray(b).dtype and np.array_equal(a, b)
-        for a, b in zip(jax.tree.leaves(tree), jax.tree.leaves(back))))
-    if not same:
-        os.remove(os.path.join(path, POLICY_FILE))
+    if not _same_arrays(tree, _read_exported(path)):
+        os.remove(file)
         raise PolicyLoadError(f"{path}: the repacked arrays differ from {POLICY_SUBDIR}/; left as it was")
     shutil.rmtree(legacy)
     return True
+
+
+def exports_under(path: str) -> list[str]:
+    """Every exported policy at or below `path` (a hierarchy, a folder of them, ...), sorted."""
+    if is_exported(path):
+        return [path]
+    found = []
+    for root, dirs, _ in os.walk(path):
+        if is_exported(root):
+            found.append(root)
+            dirs[:] = []  # an export's policy/ is no folder of exports
+    return sorted(found)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -484,39 +521,41 @@ def main(argv=None) -> int:
     src.add_argument("--planner-run", help="a planner's run directory (exports planner/ and skill1..K/)")
     src.add_argument("--run", help="one skill's run directory (exports its actor only)")
     src.add_argument("--repack", nargs="+", metavar="DIR",
-                     help="exports (or hierarchies of them) whose arrays are an orbax policy/ "
-                          "directory: rewrite each as policy.msgpack, same arrays bit for bit")
+                     help="every export at or below each DIR whose arrays are an orbax policy/ "
+                          "directory: rewrite it as policy.msgpack, same arrays bit for bit")
     p.add_argument("--out", help="e.g. hiker_jax/checkpoints/hiker (with --planner-run / --run)")
-    p.add_argument("--weights-dtype", choices=WEIGHT_DTYPES, default="float32",
-                   help="float16 halves the files, int8 quarters the weight matrices (loaded back as float32)")
+    p.add_argument("--weights-dtype", choices=WEIGHT_DTYPES, default=None,
+                   help="float16 halves the files, int8 quarters the weight matrices (loaded back as "
+                        "float32); default float32")
     p.add_argument("--checkpoint", default="latest",
                    help="with --run: 'latest', 'best' (the kept checkpoint with the highest windowed "
                         "training success in metrics.csv, from the first skill episode cap on) "
                         "or an iteration number")
     args = p.parse_args(argv)
     if args.repack:
-        if args.out or args.checkpoint != "latest":
-            p.error("--repack rewrites exports in place: no --out or --checkpoint")
+        if args.out or args.checkpoint != "latest" or args.weights_dtype is not None:
+            p.error("--repack rewrites exports in place, arrays unchanged: no --out, --checkpoint "
+                    "or --weights-dtype")
         try:
             for path in args.repack:
-                parts = sorted(os.path.join(path, d) for d in os.listdir(path)
-                               if os.path.isdir(os.path.join(path, d, POLICY_SUBDIR))
-                               or os.path.isfile(os.path.join(path, d, POLICY_FILE))) \
-                    if os.path.isdir(path) and not is_exported(path) else [path]
+                if not os.path.isdir(path):
+                    p.error(f"{path}: no such directory")
+                parts = exports_under(path)
                 if not parts:
-                    p.error(f"{path}: neither an exported policy nor a hierarchy of them")
+                    p.error(f"{path}: no exported policy at or below it")
                 for part in parts:
                     print(f"{part}: {'repacked' if repack_export(part) else 'already one file'}")
-        except (PolicyLoadError, OSError) as e:
+        except (PolicyLoadError, OSError, ValueError) as e:
             p.error(str(e))
         return 0
     if not args.out:
         p.error("--out is required with --planner-run / --run")
+    weights_dtype = args.weights_dtype or "float32"
     try:
         if args.planner_run:
             if args.checkpoint != "latest":
                 p.error("--checkpoint goes with --run (a hierarchy exports its planner's latest)")
-            export_hierarchy(args.planner_run, args.out, args.weights_dtype)
+            export_hierarchy(args.planner_run, args.out, weights_dtype)
         else:
             if args.checkpoint == "latest":
                 chosen = None
@@ -529,7 +568,7 @@ def main(argv=None) -> int:
             else:
                 p.error(f"--checkpoint {args.checkpoint!r}: expected 'latest', 'best' or an iteration number")
             policy = load_policy(args.run, checkpoint=chosen)
-            export_policy(policy, args.out, weights_dtype=args.weights_dtype)
+            export_policy(policy, args.out, weights_dtype=weights_dtype)
             print(f"checkpoint: iteration {policy.step} of {checkpoint_iterations(args.run)}")
     except (PolicyLoadError, FileExistsError) as e:
         p.error(str(e))

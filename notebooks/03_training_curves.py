@@ -96,7 +96,7 @@ else:
 
 # %% [markdown]
 # ## HIKER's skills trained on the GPU, in stages
-# The skill models trained on one GPU (README, "Trained on the GPU"): skill model 1 in one
+# The skill models trained on one GPU (RESULTS.md, Skills: the GPU runs): skill model 1 in one
 # run, skill model 2 in two, the second a fine-tune from the first's last export (its env
 # step counter starts again, so the curves are drawn against the steps summed over the
 # stages). Windowed return and success of the stochastic training policy (a step where

@@ -320,3 +320,31 @@ def test_skill_evals_read_one_evaluation_or_several_kept_under_names(tmp_path):
     assert list(both) == ["skill1", "skill2"] and both["skill2"][0] == {"policy": "p2"}
     with pytest.raises(ValueError, match="c.json"):
         analysis.load_skill_evals(str(bad))
+
+
+def test_staged_runs_continue_where_the_stage_before_ended(tmp_path):
+    """plot_staged_runs: a fine-tune's env steps (counted from 0 again) are drawn after the
+    last logged step of the stage before, in every row, with one colour per manipulation."""
+    import csv
+
+    from hiker_jax import plots
+
+    def log(path, steps, success):
+        with open(path, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["env_steps", "reward/2_pick_drop", "success/2_pick_drop"])
+            for step, rate in zip(steps, success):
+                w.writerow([step, "" if rate is None else 1000 * rate, "" if rate is None else rate])
+        return str(path)
+
+    # the last row of each stage logs no episode (empty cells): stages still join at env steps
+    first = log(tmp_path / "a.csv", [100, 200, 300, 400], [0.1, 0.2, 0.3, None])
+    second = log(tmp_path / "b.csv", [50, 100, 150], [None, 0.5, 0.6])
+    fig = plots.plot_staged_runs({"skill model 2": [("stage 1", first), ("stage 2", second)]})
+    assert len(fig.axes) == 2  # reward and success rows
+    for ax in fig.axes:
+        curves = [line for line in ax.get_lines() if line.get_linestyle() != ":"]
+        assert [list(line.get_xdata()) for line in curves] == [[100, 200, 300], [500, 550]]
+        assert len({line.get_color() for line in curves}) == 1
+        assert [list(line.get_xdata()) for line in ax.get_lines() if line.get_linestyle() == ":"] == [[400, 400]]
+    plots._pyplot().close(fig)

@@ -2,6 +2,7 @@
 repacks into it bit for bit; every shipped export is in the one-file form."""
 import glob
 import os
+import shutil
 
 import jax
 import numpy as np
@@ -67,7 +68,9 @@ def test_older_orbax_export_loads_and_repacks_bit_for_bit(tmp_path, capsys):
         assert policy_io.is_exported(str(root / f"skill{k}"))
         _assert_same(fresh[k], policy_io.load_policy(str(root / f"skill{k}")))
 
-    assert policy_io.main(["--repack", str(root)]) == 0  # a folder of exports: each repacked
+    with pytest.raises(FileExistsError):  # the older form counts as an export too
+        policy_io.export_policy(fresh[1], str(root / "skill1"))
+    assert policy_io.main(["--repack", str(tmp_path)]) == 0  # every export below: each repacked
     assert capsys.readouterr().out.count("repacked") == 2
     for k in (1, 2):
         assert sorted(os.listdir(root / f"skill{k}")) == ["config.json", "policy.json", "policy.msgpack"]
@@ -75,12 +78,50 @@ def test_older_orbax_export_loads_and_repacks_bit_for_bit(tmp_path, capsys):
     assert policy_io.main(["--repack", str(root / "skill1")]) == 0
     assert "already one file" in capsys.readouterr().out
 
+    _to_legacy(root / "skill2")  # one export named directly
+    assert policy_io.main(["--repack", str(root / "skill2")]) == 0
+    assert "repacked" in capsys.readouterr().out
+    _assert_same(fresh[2], policy_io.load_policy(str(root / "skill2")))
+
     (tmp_path / "empty").mkdir()
-    with pytest.raises(SystemExit):
-        policy_io.main(["--repack", str(tmp_path / "empty")])
-    assert "neither an exported policy" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        policy_io.main(["--repack", str(root), "--out", str(tmp_path / "x")])
+    for bad, message in ((["--repack", str(tmp_path / "empty")], "no exported policy at or below"),
+                         (["--repack", str(tmp_path / "missing")], "no such directory"),
+                         (["--repack", str(root), "--out", str(tmp_path / "x")], "no --out"),
+                         (["--repack", str(root), "--weights-dtype", "int8"], "--weights-dtype")):
+        with pytest.raises(SystemExit):
+            policy_io.main(bad)
+        assert message in capsys.readouterr().err
+
+
+def test_an_export_holding_both_forms(tmp_path):
+    """Both forms with the same arrays: the older is dropped. Different arrays: an error, and
+    nothing is touched (the one-file form, the one that loads, stays)."""
+    same, different = tmp_path / "same", tmp_path / "different"
+    for directory in (same, different):
+        policy_io.export_policy(_policy(), str(directory))
+        kept = (directory / policy_io.POLICY_FILE).read_bytes()
+        _to_legacy(directory)
+        (directory / policy_io.POLICY_FILE).write_bytes(kept)
+    assert policy_io.repack_export(str(same)) is True
+    assert not (same / policy_io.POLICY_SUBDIR).exists()
+    other = _policy(seed=5)
+    (different / policy_io.POLICY_FILE).unlink()
+    policy_io.export_policy(other, str(tmp_path / "other"))
+    shutil.copy(tmp_path / "other" / policy_io.POLICY_FILE, different / policy_io.POLICY_FILE)
+    with pytest.raises(policy_io.PolicyLoadError, match="hold different arrays"):
+        policy_io.repack_export(str(different))
+    assert (different / policy_io.POLICY_SUBDIR).is_dir()
+    _assert_same(other, policy_io.load_policy(str(different)))
+
+
+def test_a_damaged_export_is_a_clear_error(tmp_path):
+    out = tmp_path / "p"
+    policy_io.export_policy(_policy(), str(out))
+    data = (out / policy_io.POLICY_FILE).read_bytes()
+    (out / policy_io.POLICY_FILE).write_bytes(data[: len(data) // 2])
+    with pytest.raises(policy_io.PolicyLoadError, match=r"policy.msgpack: unreadable"):
+        policy_io.load_policy(str(out))
+    assert sorted(os.listdir(out)) == ["config.json", "policy.json", "policy.msgpack"]  # no temporary left
 
 
 def test_a_repack_that_does_not_match_leaves_the_export_as_it_was(tmp_path, monkeypatch):
