@@ -30,6 +30,7 @@ import math
 import os
 import shutil
 import sys
+import tempfile
 from typing import Any, Optional, Sequence
 
 import jax
@@ -359,8 +360,6 @@ def _decode_weights(tree):
 def _write_arrays(out_dir: str, tree: dict) -> None:
     """tree as out_dir/policy.msgpack, atomically: written to a temporary file beside it,
     synced, then renamed into place (a reader sees the whole file or none)."""
-    import tempfile
-
     handle, partial = tempfile.mkstemp(dir=out_dir, prefix=f".{POLICY_FILE}.", suffix=".partial")
     try:
         with os.fdopen(handle, "wb") as f:
@@ -432,9 +431,7 @@ def repack_export(path: str) -> bool:
 
 
 def exports_under(path: str) -> list[str]:
-    """Every exported policy at or below `path` (a hierarchy, a folder of them, ...), sorted."""
-    if is_exported(path):
-        return [path]
+    """Every exported policy at or below `path` (itself, a hierarchy, a folder of them), sorted."""
     found = []
     for root, dirs, _ in os.walk(path):
         if is_exported(root):
