@@ -1,0 +1,56 @@
+#!/usr/bin/env bash
+# Skill model 2 against a wall-time budget, in two GPU calls on one warm machine (a call
+# may run 10 minutes; the budget is 15). Stage 1 is the default recipe to 3.28 M env steps,
+# stage 2 the fine-tune from stage 1's last actor with BC's weight held at bc_floor=0.05
+# (RESULTS "Skills"). Every training process is timed; their sum is the run's wall time.
+#   bash bench/gpu_skill2_timed.sh first BUDGET_S CALL_S   demos, stage 1, stage 2 until
+#       about CALL_S seconds of this call have passed
+#   bash bench/gpu_skill2_timed.sh rest BUDGET_S           stage 2 resumed for what is left
+#       of BUDGET_S seconds of training processes, its last checkpoint exported
+# Records: runs/timed/seconds.txt (one line per process: name, seconds), $OUT/timed.tar.gz.
+set -uo pipefail
+out="${OUT:-out}"; mkdir -p "$out"
+mode="$1"; budget="$2"; call_s="${3:-560}"
+t_call=$(date +%s)
+source "$(dirname "$0")/gpu_setup.sh"
+export JAX_COMPILATION_CACHE_DIR=/tmp/jaxcache  # the resume's compile comes from the cache
+run=runs/timed; mkdir -p $run runs/demos
+timed() {  # NAME ARGS...: one train.py process, its wall seconds appended to seconds.txt
+  local name=$1; shift; local t0; t0=$(date +%s.%N)
+  python3 train.py --no-progress "$@" > "$out/$name.log" 2>&1; local rc=$?
+  echo "$name $(python3 -c "import sys; print(f'{float(sys.argv[2]) - float(sys.argv[1]):.1f}')" $t0 $(date +%s.%N))" >> $run/seconds.txt
+  grep -v -i warp "$out/$name.log" | grep -v '^  "' | tail -4; return $rc; }
+used() { awk '{s += $2} END {printf "%.0f", s}' $run/seconds.txt 2>/dev/null || echo 0; }
+stage2="--config skill2 --out $run/stage2 --set num_envs=2048 bc_strength=1.0 bc_steps=4000000
+  init_from=$run/stage1_last bc_pretrain_steps=0 actor_learning_rate=0.0001 critic_warmup_iterations=10
+  freeze_obs_stats=true num_minibatches=40 bc_floor=0.05 checkpoint_every_iterations=50
+  keep_checkpoints=100 log_every_iterations=5 total_env_steps=100000000 demos=runs/demos/chain2_200.npz"
+demos() { [ -f runs/demos/chain2_200.npz ] || python3 -m envs.lab.demos --subtasks 2 4 6 --episodes 200 \
+    --noise 0.5 --seed 2 --out runs/demos/chain2_200.npz 2>&1 | grep -v -i warp | tail -2; }
+if [ "$mode" = first ]; then
+  rm -rf $run; mkdir -p $run; demos
+  # stage 1: checkpoints only every 80 iterations (each save stalls the loop ~1.5 s)
+  timed stage1 --config skill2 --out $run/stage1 --set num_envs=2048 bc_strength=1.0 bc_steps=4000000 \
+    critic_warmup_iterations=10 freeze_obs_stats=true num_minibatches=40 total_env_steps=3276800 \
+    bc_pretrain_steps=20000 init_log_std=-2.0 checkpoint_every_iterations=80 keep_checkpoints=5 \
+    log_every_iterations=5 demos=runs/demos/chain2_200.npz || exit 1
+  python3 -m hiker_jax.policy_io --run $run/stage1 --out $run/stage1_last 2>&1 | grep -v -i warp
+  # stage 2 until the call's own limit nears (~60 s for start-up, the last save and the tar)
+  left=$(( call_s - ($(date +%s) - t_call) - 60 ))
+  echo "stage 2, first part: max_minutes for $left s of loop"
+  timed stage2a $stage2 max_minutes=$(python3 -c "print(round($left / 60, 2))") || exit 1
+else
+  [ -f $run/stage2/config.json ] || { echo "$run/stage2 is not here: the machine went cold since the first call (carry it back)"; exit 2; }
+  demos  # (made again only on a fresh machine)
+  left=$(( budget - $(used) - 35 ))  # ~25-35 s of the resume process is start-up, not loop
+  echo "used $(used) s of $budget; stage 2 resumed for $left s of loop"
+  timed stage2b --resume $run/stage2 --set max_minutes=$(python3 -c "print(round($left / 60, 2))") || exit 1
+  python3 -m hiker_jax.policy_io --run $run/stage2 --out $run/export_last 2>&1 | grep -v -i warp
+fi
+cat $run/seconds.txt; echo "training processes: $(used) s of $budget"
+# the first call's tar holds stage 2's checkpoints too: were the machine to go cold, they
+# come back in `carry` (the resume then runs on a fresh machine, still timed)
+extra=$([ "$mode" = first ] && echo $run/stage2 || echo $run/export_last $run/stage2/metrics.csv)
+tar czf "$out/timed.tar.gz" $run/seconds.txt $run/stage1/config.json $run/stage1/metrics.csv \
+  $run/stage1/bc_pretrain_loss.csv $run/stage1_last $run/stage2/config.json $extra 2>&1
+echo "=== done $(date -u +%T), this call $(( $(date +%s) - t_call )) s"
