@@ -6,6 +6,10 @@
 # of cases 3..7 costs ~1 G physics steps per 1,000 episodes per noise level: on one H100
 # (~0.8 M physics steps/s at best) that is ~20 minutes per method, more than one 10-minute
 # call; EPISODES=100 fits. EVAL_DEADLINE=S passes --deadline-s S: a cut run writes what ended.
+# NOISE="0.5 2.0" picks the levels. SPLIT=1 runs one process per method and level side by
+# side (one level's 7 x EPISODES worlds leave most of the GPU idle) and joins each method's
+# parts into fig6_METHOD.json (evaluate.py --merge); PARTS="hiker:1.0 roman:2.0 ..." runs
+# just those method:level parts side by side.
 set -uo pipefail
 out="${OUT:-out}"; mkdir -p "$out"
 if [ -d .whl ]; then
@@ -14,7 +18,29 @@ if [ -d .whl ]; then
 fi
 export PYTHONUNBUFFERED=1
 methods="${*:-hiker roman expert}"
-for m in $methods; do
-  ( time python3 evaluate.py --method $m --noise 0.5 1.0 1.5 2.0 --episodes "${EPISODES:-1000}" ${EVAL_DEADLINE:+--deadline-s $EVAL_DEADLINE} \
-      --json "$out/fig6_$m.json" --png "$out/fig6_$m.png" --no-progress ) 2>&1 | grep -v -i warp | tee "$out/fig6_$m.log"
-done
+levels="${NOISE:-0.5 1.0 1.5 2.0}"
+parts=/tmp/fig6_parts; rm -rf $parts; mkdir -p $parts  # $OUT takes 8 files: parts go in a tarball
+evaluate() {  # METHOD DIR NOISE...: one evaluate.py process, timed; DIR/fig6_METHOD.{json,png,log}
+  local m=$1 dir=$2; shift 2
+  ( time python3 evaluate.py --method $m --noise "$@" --episodes "${EPISODES:-1000}" ${EVAL_DEADLINE:+--deadline-s $EVAL_DEADLINE} \
+      --json "$dir/fig6_$m.json" --png "$dir/fig6_$m.png" --no-progress ) > "$dir/fig6_$m.log" 2>&1
+  grep -v -i warp "$dir/fig6_$m.log"
+}
+if [ -n "${SPLIT:-}${PARTS:-}" ]; then
+  pairs="${PARTS:-$(for m in $methods; do for l in $levels; do echo -n "$m:$l "; done; done)}"
+  methods=$(for p in $pairs; do echo ${p%%:*}; done | awk '!seen[$0]++')
+  n=$(echo $pairs | wc -w)
+  # the processes share the GPU's memory (JAX takes 75 % per process by default)
+  export XLA_PYTHON_CLIENT_MEM_FRACTION=$(python3 -c "print(round(min(0.75, 0.9 / $n), 3))")
+  for p in $pairs; do mkdir -p $parts/${p#*:}; evaluate ${p%%:*} $parts/${p#*:} ${p#*:} > /dev/null & done; wait
+  for m in $methods; do
+    levels=$(for p in $pairs; do [ ${p%%:*} = $m ] && echo ${p#*:}; done)
+    files=$(for l in $levels; do [ -f $parts/$l/fig6_$m.json ] && echo $parts/$l/fig6_$m.json; done)
+    for l in $levels; do echo "== $m $l cm"; grep -v -i warp $parts/$l/fig6_$m.log | grep -v '^$' | tail -6; done
+    [ -n "$files" ] && python3 evaluate.py --merge $files --json "$out/fig6_$m.json" --png "$out/fig6_$m.png" 2>&1 | grep -v -i warp
+  done
+  tar czf "$out/fig6_parts.tar.gz" -C /tmp fig6_parts
+else
+  for m in $methods; do evaluate $m "$out" $levels; done
+fi
+echo "=== done $(date -u +%T)"
