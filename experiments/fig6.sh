@@ -7,9 +7,12 @@
 # (~0.8 M physics steps/s at best) that is ~20 minutes per method, more than one 10-minute
 # call; EPISODES=100 fits. EVAL_DEADLINE=S passes --deadline-s S: a cut run writes what ended.
 # NOISE="0.5 2.0" picks the levels. SPLIT=1 runs one process per method and level side by
-# side (one level's 7 x EPISODES worlds leave most of the GPU idle) and joins each method's
-# parts into fig6_METHOD.json (evaluate.py --merge); PARTS="hiker:1.0 roman:2.0 ..." runs
-# just those method:level parts side by side.
+# side and joins each method's parts into fig6_METHOD.json (evaluate.py --merge);
+# PARTS="hiker:1.0 roman:2.0 ..." runs just those method:level parts. Side by side did not
+# make four parts fit a call: four 100-episode parts on one H100 (2026-12-23) left 63-84 %
+# of the case 5-7 episodes playing at a 490 s deadline (one process had done two levels,
+# 1,400 episodes, in 494 s on an H200). Prefer one part per call (PARTS="hiker:1.0"),
+# the calls' JSONs joined afterwards by evaluate.py --merge.
 set -uo pipefail
 out="${OUT:-out}"; mkdir -p "$out"
 if [ -d .whl ]; then
