@@ -8,6 +8,9 @@
 #   bash bench/gpu_skill2_timed.sh rest BUDGET_S           stage 2 resumed for what is left
 #       of BUDGET_S seconds of training processes, its last checkpoint exported
 # Records: runs/timed/seconds.txt (one line per process: name, seconds), $OUT/timed.tar.gz.
+# EXTRA_SET="key=value ..." is appended to both stages' --set (a CPU check of the plumbing:
+# EXTRA_SET="backend=mujoco num_envs=8 num_minibatches=8 bc_pretrain_steps=20" STAGE1_STEPS=800);
+# STAGE1_STEPS: stage 1's env steps (default 3,276,800: 160 iterations of 2,048 x 10).
 set -uo pipefail
 out="${OUT:-out}"; mkdir -p "$out"
 mode="$1"; budget="$2"; call_s="${3:-560}"
@@ -24,25 +27,27 @@ used() { awk '{s += $2} END {printf "%.0f", s}' $run/seconds.txt 2>/dev/null || 
 stage2="--config skill2 --out $run/stage2 --set num_envs=2048 bc_strength=1.0 bc_steps=4000000
   init_from=$run/stage1_last bc_pretrain_steps=0 actor_learning_rate=0.0001 critic_warmup_iterations=10
   freeze_obs_stats=true num_minibatches=40 bc_floor=0.05 checkpoint_every_iterations=50
-  keep_checkpoints=100 log_every_iterations=5 total_env_steps=100000000 demos=runs/demos/chain2_200.npz"
+  keep_checkpoints=100 log_every_iterations=5 total_env_steps=100000000 demos=runs/demos/chain2_200.npz
+  ${EXTRA_SET:-}"
 demos() { [ -f runs/demos/chain2_200.npz ] || python3 -m envs.lab.demos --subtasks 2 4 6 --episodes 200 \
     --noise 0.5 --seed 2 --out runs/demos/chain2_200.npz 2>&1 | grep -v -i warp | tail -2; }
 if [ "$mode" = first ]; then
   rm -rf $run; mkdir -p $run; demos
   # stage 1: checkpoints only every 80 iterations (each save stalls the loop ~1.5 s)
   timed stage1 --config skill2 --out $run/stage1 --set num_envs=2048 bc_strength=1.0 bc_steps=4000000 \
-    critic_warmup_iterations=10 freeze_obs_stats=true num_minibatches=40 total_env_steps=3276800 \
+    critic_warmup_iterations=10 freeze_obs_stats=true num_minibatches=40 total_env_steps=${STAGE1_STEPS:-3276800} \
     bc_pretrain_steps=20000 init_log_std=-2.0 checkpoint_every_iterations=80 keep_checkpoints=5 \
-    log_every_iterations=5 demos=runs/demos/chain2_200.npz || exit 1
+    log_every_iterations=5 demos=runs/demos/chain2_200.npz ${EXTRA_SET:-} || exit 1
   python3 -m hiker_jax.policy_io --run $run/stage1 --out $run/stage1_last 2>&1 | grep -v -i warp
   # stage 2 until the call's own limit nears (~60 s for start-up, the last save and the tar)
-  left=$(( call_s - ($(date +%s) - t_call) - 60 ))
+  left=$(( call_s - ($(date +%s) - t_call) - 60 )); left=$(( left < 30 ? 30 : left ))
   echo "stage 2, first part: max_minutes for $left s of loop"
   timed stage2a $stage2 max_minutes=$(python3 -c "print(round($left / 60, 2))") || exit 1
 else
   [ -f $run/stage2/config.json ] || { echo "$run/stage2 is not here: the machine went cold since the first call (carry it back)"; exit 2; }
   demos  # (made again only on a fresh machine)
   left=$(( budget - $(used) - 35 ))  # ~25-35 s of the resume process is start-up, not loop
+  [ $left -ge 10 ] || { echo "only $left s of $budget left: nothing to resume"; exit 3; }
   echo "used $(used) s of $budget; stage 2 resumed for $left s of loop"
   timed stage2b --resume $run/stage2 --set max_minutes=$(python3 -c "print(round($left / 60, 2))") || exit 1
   python3 -m hiker_jax.policy_io --run $run/stage2 --out $run/export_last 2>&1 | grep -v -i warp
