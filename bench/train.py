@@ -14,6 +14,8 @@ ours/(a) (target >= 0.7) and ours/(b) (target > 1), writes JSON with --json.
 
     python bench/train.py --config skill1 --num-envs 1024 --iterations 20 --json out/train.json
     python bench/train.py --num-envs 2 --unroll 4 --minibatches 2 --iterations 2   # CPU smoke
+    python bench/train.py --config skill2 --num-envs 2048 --minibatches 40 --iterations 4 \
+        --skip-brax --skip-rollout                                      # our loop alone
 """
 from __future__ import annotations
 
@@ -186,6 +188,8 @@ def main(argv=None) -> int:
     p.add_argument("--iterations", type=int, default=20, help="timed iterations (after one to compile)")
     p.add_argument("--backend", default="auto", choices=configs.BACKENDS)
     p.add_argument("--skip-brax", action="store_true")
+    p.add_argument("--skip-rollout", action="store_true",
+                   help="time our loop only (e.g. to compare num_minibatches in short calls)")
     p.add_argument("--json", help="write the results here")
     args = p.parse_args(argv)
 
@@ -210,11 +214,13 @@ def main(argv=None) -> int:
         print(f"  {key}: {r['steps_per_s']:,.0f} env steps/s (compile {r.get('compile_s', float('nan')):.1f} s)", flush=True)
 
     measured("ours", bench_ours(config, env, args.iterations))
-    measured("pure_rollout", bench_rollout(config, env, args.iterations))
+    if not args.skip_rollout:
+        measured("pure_rollout", bench_rollout(config, env, args.iterations))
     if not args.skip_brax:
         measured("brax_ppo", bench_brax_ppo(config, env, args.iterations))
     ours = results["ours"]["steps_per_s"]
-    results["ratio_ours_over_rollout"] = ours / results["pure_rollout"]["steps_per_s"]
+    if "pure_rollout" in results:
+        results["ratio_ours_over_rollout"] = ours / results["pure_rollout"]["steps_per_s"]
     if "brax_ppo" in results:
         results["ratio_ours_over_brax_ppo"] = ours / results["brax_ppo"]["steps_per_s"]
 
@@ -227,7 +233,8 @@ def main(argv=None) -> int:
         if key in results:
             r = results[key]
             print(f"{label:24s} {r['steps_per_s']:14.1f} {r.get('compile_s', float('nan')):10.1f}")
-    print(f"ours / pure rollout = {results['ratio_ours_over_rollout']:.3f}   (target >= 0.70)")
+    if "ratio_ours_over_rollout" in results:
+        print(f"ours / pure rollout = {results['ratio_ours_over_rollout']:.3f}   (target >= 0.70)")
     if "ratio_ours_over_brax_ppo" in results:
         print(f"ours / Brax PPO     = {results['ratio_ours_over_brax_ppo']:.3f}   (target > 1)")
     print(f"demonstrations: {results['ours']['demos']}")
