@@ -44,7 +44,7 @@ if [ "$mode" = first ]; then
   echo "stage 2, first part: max_minutes for $left s of loop"
   timed stage2a $stage2 max_minutes=$(python3 -c "print(round($left / 60, 2))") || exit 1
 else
-  [ -f $run/stage2/config.json ] || { echo "$run/stage2 is not here: the machine went cold since the first call (carry it back)"; exit 2; }
+  [ -f $run/stage2/config.json ] || { echo "$run/stage2 is not here: the machine went cold since the first call"; exit 2; }
   demos  # (made again only on a fresh machine)
   left=$(( budget - $(used) - 35 ))  # ~25-35 s of the resume process is start-up, not loop
   [ $left -ge 10 ] || { echo "only $left s of $budget left: nothing to resume"; exit 3; }
@@ -53,9 +53,9 @@ else
   python3 -m hiker_jax.policy_io --run $run/stage2 --out $run/export_last 2>&1 | grep -v -i warp
 fi
 cat $run/seconds.txt; echo "training processes: $(used) s of $budget"
-# the first call's tar holds stage 2's checkpoints too: were the machine to go cold, they
-# come back in `carry` (the resume then runs on a fresh machine, still timed)
-extra=$([ "$mode" = first ] && echo $run/stage2 || echo $run/export_last $run/stage2/metrics.csv)
+# (no checkpoints: each holds the MJX state of every world, tens of MB; a machine gone cold
+# between the calls ends the attempt)
 tar czf "$out/timed.tar.gz" $run/seconds.txt $run/stage1/config.json $run/stage1/metrics.csv \
-  $run/stage1/bc_pretrain_loss.csv $run/stage1_last $run/stage2/config.json $extra 2>&1
+  $run/stage1/bc_pretrain_loss.csv $run/stage1_last $run/stage2/config.json $run/stage2/metrics.csv \
+  $(ls -d $run/export_last 2>/dev/null) 2>&1
 echo "=== done $(date -u +%T), this call $(( $(date +%s) - t_call )) s"
