@@ -1,19 +1,24 @@
 #!/usr/bin/env bash
 # Skill model 2 against a wall-time budget, in two GPU calls on one warm machine (a call
-# may run 10 minutes; the budget is 15). Stage 1 is the default recipe to 3.28 M env steps,
-# stage 2 the fine-tune from stage 1's last actor with BC's weight held at bc_floor=0.05
-# (RESULTS "Skills"). Every training process is timed; their sum is the run's wall time.
-#   bash bench/gpu_skill2_timed.sh first BUDGET_S CALL_S   demos, stage 1, stage 2 until
-#       about CALL_S seconds of this call have passed
-#   bash bench/gpu_skill2_timed.sh rest BUDGET_S           stage 2 resumed for what is left
-#       of BUDGET_S seconds of training processes, its last checkpoint exported
+# may run 10 minutes; the budget is 15). Stage 1 is the 2026-12-21 H100 recipe (critics
+# warmed up, normaliser held, 40 minibatches) to 3.28 M env steps, stage 2 the fine-tune
+# from stage 1's last actor with BC's weight held at bc_floor=0.05 (RESULTS "Skills").
+# Every training process is timed; their sum is the run's wall time.
+#   bash bench/gpu_skill2_timed.sh first BUDGET_S [CALL_S]   demos, stage 1, stage 2 until
+#       about CALL_S seconds (default 560) of this call have passed
+#   bash bench/gpu_skill2_timed.sh rest BUDGET_S [CALL_S]    stage 2 resumed for what is left
+#       of BUDGET_S seconds of training processes (at most what fits CALL_S), the last
+#       checkpoint exported
 # Records: runs/timed/seconds.txt (one line per process: name, seconds), $OUT/timed.tar.gz.
 # EXTRA_SET="key=value ..." is appended to both stages' --set (a CPU check of the plumbing:
-# EXTRA_SET="backend=mujoco num_envs=8 num_minibatches=8 bc_pretrain_steps=20" STAGE1_STEPS=800);
+# EXTRA_SET="backend=mujoco num_envs=8 num_minibatches=8 bc_pretrain_steps=20" STAGE1_STEPS=800
+# ... first 150 100, then ... rest 150);
 # STAGE1_STEPS: stage 1's env steps (default 3,276,800: 160 iterations of 2,048 x 10).
 set -uo pipefail
 out="${OUT:-out}"; mkdir -p "$out"
-mode="$1"; budget="$2"; call_s="${3:-560}"
+mode="${1:-}"; budget="${2:-}"; call_s="${3:-560}"
+case "$mode" in first|rest) ;; *) echo "usage: bash bench/gpu_skill2_timed.sh first|rest BUDGET_S [CALL_S]"; exit 2;; esac
+[[ "$budget" =~ ^[0-9]+$ ]] || { echo "BUDGET_S must be whole seconds, got '$budget'"; exit 2; }
 t_call=$(date +%s)
 source "$(dirname "$0")/gpu_setup.sh"
 export JAX_COMPILATION_CACHE_DIR=/tmp/jaxcache  # the resume's compile comes from the cache
@@ -45,8 +50,9 @@ if [ "$mode" = first ]; then
   timed stage2a $stage2 max_minutes=$(python3 -c "print(round($left / 60, 2))") || exit 1
 else
   [ -f $run/stage2/config.json ] || { echo "$run/stage2 is not here: the machine went cold since the first call"; exit 2; }
-  demos  # (made again only on a fresh machine)
   left=$(( budget - $(used) - 35 ))  # ~25-35 s of the resume process is start-up, not loop
+  fits=$(( call_s - ($(date +%s) - t_call) - 65 ))  # and the call's own limit: start-up, export, tar
+  [ $left -le $fits ] || { echo "the call fits $fits s of loop: $(( left - fits )) s of the budget go unused"; left=$fits; }
   [ $left -ge 10 ] || { echo "only $left s of $budget left: nothing to resume"; exit 3; }
   echo "used $(used) s of $budget; stage 2 resumed for $left s of loop"
   timed stage2b --resume $run/stage2 --set max_minutes=$(python3 -c "print(round($left / 60, 2))") || exit 1

@@ -310,13 +310,17 @@ def merge_evaluations(paths: Sequence[str]) -> tuple[dict, list]:
     the episodes of a cell depend only on (seed, case, noise)) -> (meta, [CellResult]) of the
     whole: the cells in (method, noise, case) order, meta's methods / noises / cases their
     union, and each part's command, wall time and device kept in meta["parts"] (a merged
-    file's parts are taken over). Raises ValueError, naming the file, for parts that
+    file's parts are taken over; meta["complete"] only if every part was and no cell has
+    unfinished episodes, meta["not_run"] the parts' cells a deadline left out). Raises ValueError, naming the file, for parts that
     disagree on MERGE_SAME or on a method's checkpoint, or that hold the same cell twice."""
     if not paths:
         raise ValueError("merge_evaluations needs one or more evaluate.py --json files")
-    meta, cells, seen, parts = {}, [], {}, []
+    meta, cells, seen, parts, not_run = {}, [], {}, [], []
+    complete = True
     for path in paths:
         part, part_cells = load_evaluation(path)
+        complete &= bool(part.get("complete", True))  # files older than the flag were complete
+        not_run.extend(part.get("not_run") or [])
         for key in MERGE_SAME:
             if key in meta and part.get(key) != meta[key]:
                 raise ValueError(f"{path}: {key} {part.get(key)!r} differs from the other parts' {meta[key]!r}")
@@ -326,7 +330,8 @@ def merge_evaluations(paths: Sequence[str]) -> tuple[dict, list]:
             if checkpoints.setdefault(m, ckpt) != ckpt:
                 raise ValueError(f"{path}: method {m}'s checkpoint {ckpt} differs from the other parts' {checkpoints[m]}")
         parts.extend(part.get("parts") or [dict(file=os.path.basename(path), command=part.get("command"),
-                                                 wall_s=part.get("wall_s"), device=part.get("device"))])
+                                                 wall_s=part.get("wall_s"), device=part.get("device"),
+                                                 deadline_s=part.get("deadline_s"))])
         for c in part_cells:
             key = (c.method, c.noise_cm, c.case)
             if key in seen:
@@ -337,7 +342,9 @@ def merge_evaluations(paths: Sequence[str]) -> tuple[dict, list]:
     cells.sort(key=lambda c: (methods.index(c.method), c.noise_cm, c.case))
     head = dict(methods=methods, noises=sorted({c.noise_cm for c in cells}), cases=sorted({c.case for c in cells}))
     device = ", ".join(dict.fromkeys(str(p["device"]) for p in parts))
-    return dict(head, **meta, device=device, wall_s=sum(p["wall_s"] or 0.0 for p in parts), parts=parts), cells
+    complete = complete and not not_run and not any(c.unfinished for c in cells)
+    return dict(head, **meta, device=device, wall_s=sum(p["wall_s"] or 0.0 for p in parts), parts=parts,
+                complete=complete, not_run=not_run), cells
 
 
 def failures_by_position(cells, method: Optional[str] = None) -> dict[int, dict[str, tuple[int, int]]]:

@@ -327,6 +327,19 @@ def test_merge_joins_parts_of_one_table_and_refuses_clashes(tmp_path, capsys):
     with open(again, "rb") as f, gzip.open(packed, "wb") as g:
         g.write(f.read())
     assert analysis.load_evaluation(packed) == analysis.load_evaluation(again)
+    assert analysis.load_evaluation(again)[0]["complete"] is True
+    cut_cell = CellResult(method="hiker", noise_cm=1.5, case=7, episodes=10, successes=2, mean_success_steps=None,
+                          group_wall_s=5.0, seed=0, unfinished=6)  # a part cut by --deadline-s
+    cut = str(tmp_path / "cut.json")
+    evaluation.write_json([cut_cell], cut, dict(command="python evaluate.py cut", episodes=10, seed=0,
+                                                backend="mujoco", robot="hand", seeds="s", wall_s=5.0, device="cpu",
+                                                checkpoints={"hiker": "/h"}, complete=False, deadline_s=5.0,
+                                                not_run=[dict(method="hiker", noise_cm=1.5, case=6)]))
+    joined = str(tmp_path / "joined.json")
+    assert _evaluate_module().main(["--merge", a, cut, "--json", joined]) == 0
+    meta, cells = analysis.load_evaluation(joined)
+    assert meta["complete"] is False and meta["not_run"] == [dict(method="hiker", noise_cm=1.5, case=6)]
+    assert [c.unfinished for c in cells if c.noise_cm == 1.5] == [6] and meta["parts"][-1]["deadline_s"] == 5.0
     for argv, message in [
         (["--merge", a, a, "--json", out], "is also in"),
         (["--merge", a, part("d.json", [(2.0, 1, 1)]), "--noise", "0.5", "--json", out], "no --noise"),
