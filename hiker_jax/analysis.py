@@ -310,16 +310,15 @@ def merge_evaluations(paths: Sequence[str]) -> tuple[dict, list]:
     the episodes of a cell depend only on (seed, case, noise)) -> (meta, [CellResult]) of the
     whole: the cells in (method, noise, case) order, meta's methods / noises / cases their
     union, and each part's command, wall time and device kept in meta["parts"] (a merged
-    file's parts are taken over; meta["complete"] only if every part was and no cell has
-    unfinished episodes, meta["not_run"] the parts' cells a deadline left out). Raises ValueError, naming the file, for parts that
-    disagree on MERGE_SAME or on a method's checkpoint, or that hold the same cell twice."""
+    file's parts are taken over; meta["not_run"]: the cells a part's deadline left out that
+    no other part played; meta["complete"]: none such and no cell with unfinished episodes).
+    Raises ValueError, naming the file, for parts that disagree on MERGE_SAME or on a
+    method's checkpoint, or that hold the same cell twice."""
     if not paths:
         raise ValueError("merge_evaluations needs one or more evaluate.py --json files")
     meta, cells, seen, parts, not_run = {}, [], {}, [], []
-    complete = True
     for path in paths:
         part, part_cells = load_evaluation(path)
-        complete &= bool(part.get("complete", True))  # files older than the flag were complete
         not_run.extend(part.get("not_run") or [])
         for key in MERGE_SAME:
             if key in meta and part.get(key) != meta[key]:
@@ -342,7 +341,9 @@ def merge_evaluations(paths: Sequence[str]) -> tuple[dict, list]:
     cells.sort(key=lambda c: (methods.index(c.method), c.noise_cm, c.case))
     head = dict(methods=methods, noises=sorted({c.noise_cm for c in cells}), cases=sorted({c.case for c in cells}))
     device = ", ".join(dict.fromkeys(str(p["device"]) for p in parts))
-    complete = complete and not not_run and not any(c.unfinished for c in cells)
+    # a cell one part's deadline left out may have been played by another (a later call)
+    not_run = [x for x in not_run if (x["method"], x["noise_cm"], x["case"]) not in seen]
+    complete = not not_run and not any(c.unfinished for c in cells)
     return dict(head, **meta, device=device, wall_s=sum(p["wall_s"] or 0.0 for p in parts), parts=parts,
                 complete=complete, not_run=not_run), cells
 

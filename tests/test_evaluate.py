@@ -340,6 +340,9 @@ def test_merge_joins_parts_of_one_table_and_refuses_clashes(tmp_path, capsys):
     meta, cells = analysis.load_evaluation(joined)
     assert meta["complete"] is False and meta["not_run"] == [dict(method="hiker", noise_cm=1.5, case=6)]
     assert [c.unfinished for c in cells if c.noise_cm == 1.5] == [6] and meta["parts"][-1]["deadline_s"] == 5.0
+    rerun = str(tmp_path / "rerun.json")  # the cell the deadline left out, played by a later call
+    assert _evaluate_module().main(["--merge", joined, part("g.json", [(1.5, 6, 4)]), "--json", rerun]) == 0
+    assert analysis.load_evaluation(rerun)[0]["not_run"] == []
     for argv, message in [
         (["--merge", a, a, "--json", out], "is also in"),
         (["--merge", a, part("d.json", [(2.0, 1, 1)]), "--noise", "0.5", "--json", out], "no --noise"),
