@@ -106,8 +106,9 @@ else:
 # %%
 STAGED = {
     "skill model 1 (H100, 11 min)": [("", "h100-2026-12-21/skill1")],
-    "skill model 2 (H100 271 s, then H200 820 s)": [("stage 1", "h100-2026-12-21/skill2_stage1"),
-                                                     ("stage 2: fine-tune", "h200-2026-12-21/skill2_stage2")],
+    # the shipped skill model 2: bench/gpu_skill2_timed.sh, 874 s of training processes
+    "skill model 2 (H200, 14.6 min)": [("stage 1", "h200-2026-12-24/skill2_timed/stage1"),
+                                       ("stage 2: fine-tune", "h200-2026-12-24/skill2_timed/stage2")],
 }
 found = {title: [(label, os.path.join(root, rel, "metrics.csv")) for label, rel in stages]
          for title, stages in STAGED.items()
