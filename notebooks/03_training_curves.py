@@ -65,7 +65,9 @@ plots.show(fig, f"{FIGURES}/fig4_reward_curves.png", dpi=90, colors=48)  # 48 co
 # stochastic training policy (the number the 90 % target is about; a successful episode's
 # return above is mostly the lab's success bonus, so the two curves have one shape): at the
 # end (each seed's last 5 logged points; the mean over seeds, [min, max]) and over the whole
-# run (its mean: how early a method learns).
+# run (its mean: how early a method learns). Two runs of one seed are both kept: skill model
+# 2's GPU stage 1 ran twice with one recipe (2026-12-21 on an H100, 2026-12-24 on an H200;
+# GPU runs of a seed are not bit-repeatable), so its row reads "seeds 0,0".
 
 # %%
 print("success: end [min, max over seeds] | mean over the run")
