@@ -8,9 +8,10 @@ skills meet in Fig. 6. Same file format (`skill_eval --start-bank`, `--set start
     python -m hiker_jax.hierarchy_starts --method hiker --episodes 250 --noise 0.5 1.0 1.5 2.0 \\
         --out runs/starts/hiker_case7.npz
 
-Every episode counts, finished or not (the pointer latches, so the scene at the step it
-reaches m has everything before m done); manipulation m's entries come from the episodes
-that got that far.
+Every episode counts, finished or not; the scene is the one at the step the pointer reaches
+m, so m - 1 has just been done (the pointer latches: a manipulation done before that may
+have been undone since, e.g. the drawer pushed part-way shut); manipulation m's entries come
+from the episodes that got that far.
 """
 from __future__ import annotations
 

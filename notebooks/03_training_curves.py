@@ -103,7 +103,7 @@ else:
 # step counter starts again, so the curves are drawn against the steps summed over the
 # stages). Windowed return and success of the stochastic training policy (a step where
 # a call's run was resumed: its window of episodes starts again); the shipped exports of
-# both are in hiker_jax/checkpoints/gpu_skills/.
+# both are the shipped skills, in hiker_jax/checkpoints/hiker/ (until 2026-12-24 in gpu_skills/).
 
 # %%
 STAGED = {

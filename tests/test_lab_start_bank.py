@@ -123,9 +123,11 @@ def test_start_shift_finds_the_hand_away_from_home_in_played_starts(bank):
 
 def test_a_learned_hierarchy_records_its_own_handover_scenes(tmp_path, capsys):
     """hiker_jax.hierarchy_starts: the shipped HIKER hierarchy plays case 7; every scene it
-    records has the lab's pointer at its manipulation, failed episodes count (so the earlier
-    manipulations have at least as many entries as the later ones), and the file says how
-    it was made."""
+    records is one where the lab's pointer has just reached its manipulation m (m - 1 done,
+    m not; the pointer from manipulation 1 stops at or before m: the lab latches progress,
+    so a manipulation done earlier may have been undone since, as the shipped hierarchy
+    does to the drawer now and then), failed episodes count (so the earlier manipulations
+    have at least as many entries as the later ones), and the file says how it was made."""
     from hiker_jax import hierarchy_starts
 
     path = str(tmp_path / "hiker.npz")
@@ -138,7 +140,9 @@ def test_a_learned_hierarchy_records_its_own_handover_scenes(tmp_path, capsys):
     lh = LabEnv(case=7, backend="mujoco")
     for qpos, m in zip(bank.qpos, bank.subtask):
         f = tasks.facts(lh.scene, lh.thresholds, lh.physics.init(jnp.asarray(qpos)).view)
-        assert int(lh._advance(jnp.int32(1), tasks.predicates(lh.scene, lh.thresholds, f), jnp.float32(0))) == m
+        p = tasks.predicates(lh.scene, lh.thresholds, f)
+        assert int(lh._advance(jnp.int32(m - 1), p, jnp.float32(0))) == m
+        assert int(lh._advance(jnp.int32(1), p, jnp.float32(0))) <= m
     with pytest.raises(SystemExit):
         hierarchy_starts.main(["--method", "hiker", "--checkpoint", str(tmp_path / "none"), "--out", path])
     assert str(tmp_path / "none") in capsys.readouterr().err
