@@ -102,8 +102,8 @@ else:
 # run, skill model 2 in two, the second a fine-tune from the first's last export (its env
 # step counter starts again, so the curves are drawn against the steps summed over the
 # stages). Windowed return and success of the stochastic training policy (a step where
-# a call's run was resumed: its window of episodes starts again); the shipped exports of
-# both are the shipped skills, in hiker_jax/checkpoints/hiker/ (until 2026-12-24 in gpu_skills/).
+# a call's run was resumed: its window of episodes starts again); their exports are the
+# shipped skills, in hiker_jax/checkpoints/hiker/ (until 2026-12-24 in gpu_skills/).
 
 # %%
 STAGED = {
