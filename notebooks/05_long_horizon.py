@@ -13,7 +13,7 @@ import os
 SMALL = os.environ.get("HIKER_NB_SMALL") == "1"  # nothing here is slow
 FIGURES = os.environ.get("HIKER_FIGURES", "docs/figures")
 EVAL = os.environ.get(
-    "HIKER_NB_EVAL", os.pathsep.join(["results/cpu-2026-12-24/fig6_hiker_cpu_1000.json.gz", "results/cpu-2026-12-18/fig6_roman_cpu_1000.json.gz", "results/cpu-2026-12-12/fig6_expert_cpu_1000.json", "results/cpu-2026-12-19/fig6_expert_cpu_1000_1.0_1.5.json"])
+    "HIKER_NB_EVAL", os.pathsep.join(["results/cpu-2026-12-24/fig6_hiker_ftplanner_cpu_1000.json.gz", "results/cpu-2026-12-18/fig6_roman_cpu_1000.json.gz", "results/cpu-2026-12-12/fig6_expert_cpu_1000.json", "results/cpu-2026-12-19/fig6_expert_cpu_1000_1.0_1.5.json"])
 ).split(os.pathsep)
 
 # %%
