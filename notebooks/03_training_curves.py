@@ -102,8 +102,10 @@ else:
 # run, skill model 2 in two, the second a fine-tune from the first's last export (its env
 # step counter starts again, so the curves are drawn against the steps summed over the
 # stages). Windowed return and success of the stochastic training policy (a step where
-# a call's run was resumed: its window of episodes starts again); their exports are the
-# shipped skills, in hiker_jax/checkpoints/hiker/ (until 2026-12-24 in gpu_skills/).
+# a call's run was resumed: its window of episodes starts again). The first two panels'
+# exports are the shipped skills, in hiker_jax/checkpoints/hiker/ (until 2026-12-24 in
+# gpu_skills/); the third is skill model 2's script run again on an H100 (issue 5's card),
+# its export in results/h100-2026-12-24/skill2_timed/export_last.
 
 # %%
 STAGED = {
@@ -111,13 +113,16 @@ STAGED = {
     # the shipped skill model 2: bench/gpu_skill2_timed.sh, 874 s of training processes
     "skill model 2 (H200, 14.6 min)": [("stage 1", "h200-2026-12-24/skill2_timed/stage1"),
                                        ("stage 2: fine-tune", "h200-2026-12-24/skill2_timed/stage2")],
+    # the same script on an H100 (830 s of training processes; its export is not shipped)
+    "skill model 2 (H100, 13.8 min)": [("stage 1", "h100-2026-12-24/skill2_timed/stage1"),
+                                       ("stage 2: fine-tune", "h100-2026-12-24/skill2_timed/stage2")],
 }
 found = {title: [(label, os.path.join(root, rel, "metrics.csv")) for label, rel in stages]
          for title, stages in STAGED.items()
          for root in LOGS if all(plots.has_metrics(os.path.join(root, rel)) for _, rel in stages)}
 if found:
     fig = plots.plot_staged_runs(found)
-    plots.show(fig, f"{FIGURES}/gpu_skill_curves.png")
+    plots.show(fig, f"{FIGURES}/gpu_skill_curves.png", colors=48)
 else:
     print("the GPU skill runs are not under", LOGS)
 
