@@ -5,7 +5,10 @@ Reads each run directory's config.json, metrics.csv (last env_steps, steps/s) an
 there, train.log (bash `time`'s "real" lines, summed over a resumed run's invocations: the
 wall time including compilation), and
 prints one row per run. A card name is taken from --card (the run directories do not
-record it).
+record it). A run trained in stages by `bench/gpu_skill2_timed.sh` (a directory with
+seconds.txt and stage1/, stage2/, ..., each with its config.json) is one row: the stages' env steps summed, the wall
+time the sum of seconds.txt (every training process, compilation included), the rate the
+last stage's.
 
     python experiments/cost.py results/h100-2026-12-12/skill1 results/h100-2026-12-12/skill2 --card "H100 80GB"
 """
@@ -30,19 +33,41 @@ def wall_seconds(run: str):
     return sum(60 * int(m) + float(s) for m, s in found) if found else None
 
 
+def stages(run: str) -> list[str]:
+    """The stage directories of a staged run (stage1, stage2, ...), in order; [] for a plain run."""
+    if not os.path.exists(os.path.join(run, "seconds.txt")):
+        return []
+    found = [d for d in os.listdir(run) if re.fullmatch(r"stage\d+", d)
+             and os.path.isfile(os.path.join(run, d, "config.json"))]
+    return [os.path.join(run, d) for d in sorted(found, key=lambda d: int(d[5:]))]
+
+
+def staged_wall_seconds(run: str) -> float:
+    """seconds.txt's sum: one "NAME SECONDS" line per training process."""
+    return sum(float(line.split()[1]) for line in open(os.path.join(run, "seconds.txt")) if line.strip())
+
+
 def last_row(run: str) -> dict:
     rows = plots.metrics_rows(os.path.join(run, "metrics.csv"))
     return rows[-1] if rows else {}
 
 
 def row(run: str, card: str) -> dict:
-    config = json.load(open(os.path.join(run, "config.json")))
-    last = last_row(run)
-    steps = int(float(last.get("env_steps", 0) or 0))
+    parts = stages(run)
+    if parts:
+        config = json.load(open(os.path.join(parts[-1], "config.json")))
+        last = last_row(parts[-1])
+        steps = sum(int(float(last_row(part).get("env_steps", 0) or 0)) for part in parts)
+        wall = staged_wall_seconds(run)
+    else:
+        config = json.load(open(os.path.join(run, "config.json")))
+        last = last_row(run)
+        steps = int(float(last.get("env_steps", 0) or 0))
+        wall = wall_seconds(run)
     kind = "planner" if config.get("mixing") else "skill"
     lo, hi = ROMAN_STEPS[kind]
     return dict(run=run, config=config["name"], card=card, worlds=config.get("num_envs"), env_steps=steps,
-                wall_s=wall_seconds(run), steps_per_s=float(last.get("steps_per_second") or "nan"),
+                wall_s=wall, steps_per_s=float(last.get("steps_per_second") or "nan"),
                 roman_steps=f"{lo / 1e6:.0f} M" + ("" if lo == hi else f" - {hi / 1e6:.0f} M"),
                 fraction_of_roman_min=steps / lo)
 

@@ -306,6 +306,36 @@ def test_a_run_kept_with_its_metrics_gzipped_reads_as_the_csv(tmp_path):
     assert costs[0].stdout.replace(str(plain_run), "RUN") == costs[1].stdout.replace(str(kept), "RUN")
 
 
+def test_cost_of_a_staged_run_sums_its_stages_and_timed_processes(tmp_path):
+    """A run of bench/gpu_skill2_timed.sh (seconds.txt, stage1/, stage2/) is one cost row:
+    env steps summed over the stages, wall time the sum of seconds.txt's processes."""
+    import json
+    import subprocess
+    import sys
+
+    from hiker_jax import plots
+
+    kept = ROOT / "results" / "h100-2026-12-24" / "skill2_timed"
+    run = tmp_path / "staged"
+    for stage in ("stage1", "stage2"):
+        (run / stage).mkdir(parents=True)
+        for name in ("config.json", "metrics.csv.gz"):
+            shutil.copy(kept / stage / name, run / stage / name)
+    # seconds.txt's lines in another order than the stages, one process more for stage 2
+    (run / "seconds.txt").write_text("stage2a 10.5\nstage1 100.0\nstage2b 20.25\n")
+    (run / "stage10").mkdir()  # a directory without a stage's files is not a stage
+    out = tmp_path / "cost.json"
+    done = subprocess.run([sys.executable, str(ROOT / "experiments" / "cost.py"), str(run), "--card", "H100",
+                           "--json", str(out)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    row, = json.load(open(out))
+    last = [plots.metrics_rows(str(run / s / "metrics.csv"))[-1] for s in ("stage1", "stage2")]
+    assert row["env_steps"] == sum(int(float(r["env_steps"])) for r in last) > 0
+    assert row["wall_s"] == 130.75
+    assert row["steps_per_s"] == float(last[1]["steps_per_second"])
+    assert row["config"] == "skill2"
+
+
 def test_skill_evals_read_one_evaluation_or_several_kept_under_names(tmp_path):
     """Notebook 03 reads every skill_eval JSON under results/; ROMAN's seven are one file."""
     from hiker_jax import analysis
