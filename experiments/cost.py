@@ -6,9 +6,9 @@ there, train.log (bash `time`'s "real" lines, summed over a resumed run's invoca
 wall time including compilation), and
 prints one row per run. A card name is taken from --card (the run directories do not
 record it). A run trained in stages by `bench/gpu_skill2_timed.sh` (a directory with
-seconds.txt and stage1/, stage2/, ..., each with its config.json) is one row: the stages' env steps summed, the wall
-time the sum of seconds.txt (every training process, compilation included), the rate the
-last stage's.
+seconds.txt and stage1/, stage2/, ..., each with its config.json) is one row: the stages'
+env steps summed, the wall time the sum of seconds.txt (every training process,
+compilation included), the rate the last stage's.
 
     python experiments/cost.py results/h100-2026-12-12/skill1 results/h100-2026-12-12/skill2 --card "H100 80GB"
 """
