@@ -122,7 +122,7 @@ found = {title: [(label, os.path.join(root, rel, "metrics.csv")) for label, rel 
          for root in LOGS if all(plots.has_metrics(os.path.join(root, rel)) for _, rel in stages)}
 if found:
     fig = plots.plot_staged_runs(found)
-    plots.show(fig, f"{FIGURES}/gpu_skill_curves.png", colors=48)
+    plots.show(fig, f"{FIGURES}/gpu_skill_curves.png", colors=32)
 else:
     print("the GPU skill runs are not under", LOGS)
 
