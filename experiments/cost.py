@@ -78,6 +78,9 @@ def main(argv=None):
     p.add_argument("--card", default="?")
     p.add_argument("--json", default=None)
     args = p.parse_args(argv)
+    for run in args.runs:
+        if not (stages(run) or os.path.isfile(os.path.join(run, "config.json"))):
+            p.error(f"{run}: not a run directory (no config.json, nor seconds.txt with stage1/, stage2/, ...)")
     rows = [row(r, args.card) for r in args.runs]
     print("| run | config | card | worlds | env steps | wall (s, with compile) | env steps/s | ROMAN's steps | ours / ROMAN's least |")
     print("|---|---|---|---|---|---|---|---|---|")

@@ -334,6 +334,11 @@ def test_cost_of_a_staged_run_sums_its_stages_and_timed_processes(tmp_path):
     assert row["wall_s"] == 130.75
     assert row["steps_per_s"] == float(last[1]["steps_per_second"])
     assert row["config"] == "skill2"
+    for stage in ("stage1", "stage2"):  # without its stages' configs the folder is no run
+        (run / stage / "config.json").unlink()
+    bad = subprocess.run([sys.executable, str(ROOT / "experiments" / "cost.py"), str(run)],
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "not a run directory" in bad.stderr and "Traceback" not in bad.stderr
 
 
 def test_skill_evals_read_one_evaluation_or_several_kept_under_names(tmp_path):
