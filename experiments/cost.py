@@ -53,17 +53,13 @@ def last_row(run: str) -> dict:
 
 
 def row(run: str, card: str) -> dict:
-    parts = stages(run)
-    if parts:
-        config = json.load(open(os.path.join(parts[-1], "config.json")))
-        last = last_row(parts[-1])
-        steps = sum(int(float(last_row(part).get("env_steps", 0) or 0)) for part in parts)
-        wall = staged_wall_seconds(run)
-    else:
-        config = json.load(open(os.path.join(run, "config.json")))
-        last = last_row(run)
-        steps = int(float(last.get("env_steps", 0) or 0))
-        wall = wall_seconds(run)
+    staged = stages(run)
+    parts = staged or [run]  # a plain run is its own single stage
+    config = json.load(open(os.path.join(parts[-1], "config.json")))
+    lasts = [last_row(part) for part in parts]
+    last = lasts[-1]
+    steps = sum(int(float(r.get("env_steps", 0) or 0)) for r in lasts)
+    wall = staged_wall_seconds(run) if staged else wall_seconds(run)
     kind = "planner" if config.get("mixing") else "skill"
     lo, hi = ROMAN_STEPS[kind]
     return dict(run=run, config=config["name"], card=card, worlds=config.get("num_envs"), env_steps=steps,
