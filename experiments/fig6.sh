@@ -12,7 +12,8 @@
 # make four parts fit a call: four 100-episode parts on one H100 (2026-12-23) left 58-84 %
 # of the case 5-7 episodes playing at a 490 s deadline (one process had done two levels,
 # 1,400 episodes, in 494 s on an H200). Prefer one part per call (PARTS="hiker:1.0"),
-# the calls' JSONs joined afterwards by evaluate.py --merge.
+# the calls' JSONs joined afterwards by evaluate.py --merge. One process with two levels
+# (NOISE="0.5 2.0" EPISODES=100 ... fig6.sh hiker) played both in 271-280 s on an H200 (2026-12-24).
 set -uo pipefail
 out="${OUT:-out}"; mkdir -p "$out"
 source "$(dirname "$0")/../bench/gpu_setup.sh"
