@@ -40,6 +40,8 @@ def _cases(text: str) -> list[int]:
         for part in text.split(","):
             if "-" in part:
                 lo, hi = (int(x) for x in part.split("-", 1))
+                if hi < lo:
+                    raise argparse.ArgumentTypeError(f"case range {part!r} is empty (its end is below its start); e.g. 1-7")
                 out.extend(range(lo, hi + 1))
             else:
                 out.append(int(part))
@@ -51,14 +53,20 @@ def _cases(text: str) -> list[int]:
     return out
 
 
-def _episodes(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"episodes {text!r} is not an integer >= 1")
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"episodes {value} must be >= 1")
-    return value
+def _positive(what: str):
+    """argparse type: an integer >= 1, its error naming `what` (episodes, worlds, ...)."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{what} {text!r} is not an integer >= 1")
+        if value < 1:
+            raise argparse.ArgumentTypeError(f"{what} {value} must be >= 1")
+        return value
+    return parse
+
+
+_episodes = _positive("episodes")
 
 
 def _seconds(text: str) -> float:
@@ -90,9 +98,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--png", metavar="FILE", help="write a Fig. 6-like heat map")
     p.add_argument("--backend", choices=BACKENDS, default="auto",
                    help="auto: mjx on an accelerator, C MuJoCo on CPU")
-    p.add_argument("--worlds", type=_episodes, default=None,
+    p.add_argument("--worlds", type=_positive("worlds"), default=None,
                    help="worlds stepped at once (default 8192 on an accelerator, 64 on CPU; at most the episodes of a noise level)")
-    p.add_argument("--chunk", type=_episodes, default=100, help="decisions per jitted call (progress granularity)")
+    p.add_argument("--chunk", type=_positive("chunk (decisions per call)"), default=100, help="decisions per jitted call (progress granularity)")
     p.add_argument("--robot", choices=ROBOTS, default="hand",
                    help="hand: the floating hand (default); panda: the same hand on a Franka Panda arm")
     p.add_argument("--no-progress", action="store_true")

@@ -33,6 +33,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
+from hiker_jax import _quiet_mjx  # noqa: E402,F401  (before brax, which imports mujoco.mjx)
 from brax.envs.wrappers.training import VmapWrapper  # noqa: E402
 
 from hiker_jax import configs  # noqa: E402

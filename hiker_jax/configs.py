@@ -375,6 +375,34 @@ def validate(config: TrainConfig) -> None:
     for key in ("gamma", "gae_lambda", "bc_floor"):
         if not 0.0 <= getattr(config, key) <= 1.0:
             raise ConfigError(f"{key}={getattr(config, key)} must be in [0, 1]")
+    if not (math.isfinite(config.noise_cm) and config.noise_cm >= 0):
+        raise ConfigError(f"noise_cm={config.noise_cm} must be a finite number of cm >= 0")
+    if config.grid_step is not None and not (math.isfinite(config.grid_step) and config.grid_step > 0):
+        raise ConfigError(f"grid_step={config.grid_step} must be > 0 (or none for networks without a grid)")
+    for key in ("max_basis", "rank"):
+        if getattr(config, key) is not None and getattr(config, key) < 1:
+            raise ConfigError(f"{key}={getattr(config, key)} must be a positive integer (or none: the network's default)")
+    _check_initial_grid(config)
+    if not config.max_grad_norm > 0:
+        raise ConfigError(f"max_grad_norm={config.max_grad_norm} must be > 0")
+    if not config.entropy_cost >= 0:
+        raise ConfigError(f"entropy_cost={config.entropy_cost} must be >= 0")
+
+
+def _check_initial_grid(config: TrainConfig) -> None:
+    """A DyKAN's initial grid (its range / grid_step intervals + order) must fit in its
+    max_basis columns; found here, not as a traceback from inside the first compile."""
+    from hiker_jax.nn import dykan
+
+    fields = dykan.DyKAN.__dataclass_fields__
+    for key in ("actor_network", "critic_network"):
+        if not getattr(config, key).startswith("dykan") or config.grid_step is None:
+            continue
+        max_basis = config.max_basis if config.max_basis is not None else fields["max_basis"].default
+        try:
+            dykan.initial_window(fields["grid_range"].default, config.grid_step, fields["order"].default, max_basis)
+        except ValueError as e:
+            raise ConfigError(f"{key}={getattr(config, key)}: {e}") from None
 
 
 def total_iterations(config: TrainConfig, num_envs: Optional[int] = None) -> int:

@@ -32,6 +32,7 @@ from typing import Sequence
 import jax
 import jax.numpy as jnp
 import numpy as np
+from hiker_jax import _quiet_mjx  # noqa: F401  (before brax, which imports mujoco.mjx)
 from brax.envs.base import Env, State, Wrapper
 
 from hiker_jax import configs

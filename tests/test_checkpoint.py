@@ -55,8 +55,12 @@ def test_resume_reproduces_uninterrupted_run(setup, tmp_path):
 def test_fresh_run_refuses_to_overwrite(setup, tmp_path):
     env, demos, config, agent = setup
     train(config, str(tmp_path / "run"), env=env, demos=demos, agent=agent, stop_after_iterations=2, **QUIET)
+    saved = {name: (tmp_path / "run" / name).read_bytes() for name in ("config.json", "metrics.csv")}
+    other = dataclasses.replace(config, seed=config.seed + 1, learning_rate=config.learning_rate / 2)
     with pytest.raises(FileExistsError, match="--resume"):
-        train(config, str(tmp_path / "run"), env=env, demos=demos, agent=agent, **QUIET)
+        train(other, str(tmp_path / "run"), env=env, demos=demos, agent=agent, **QUIET)
+    # the refused run touched nothing of the one there: a --resume still pairs its own config
+    assert {name: (tmp_path / "run" / name).read_bytes() for name in saved} == saved
 
 
 def test_nan_loss_stops_and_keeps_last_good_checkpoint(setup, tmp_path):

@@ -116,11 +116,28 @@ def test_bad_input_raises_one_line_config_error(fn, arg, expected):
     ({"played_start_fraction": 1.5}, "must lie in [0, 1]"),
     ({"apart_start_fraction": -0.1}, "must lie in [0, 1]"),
     ({"bc_floor": 1.5}, "bc_floor=1.5 must be in [0, 1]"),
+    ({"noise_cm": -1.0}, "noise_cm=-1.0 must be a finite number of cm >= 0"),
+    ({"noise_cm": float("nan")}, "noise_cm=nan must be"),
+    ({"grid_step": 0.0}, "grid_step=0.0 must be > 0"),
+    ({"rank": 0}, "rank=0 must be a positive integer"),
+    ({"max_basis": 0}, "max_basis=0 must be a positive integer"),
+    ({"max_basis": 2}, "more than max_basis=2; raise max_basis to at least 23"),
+    ({"grid_step": 0.001}, "needs 2003 basis functions"),  # the default 64 columns
+    ({"entropy_cost": -1.0}, "entropy_cost=-1.0 must be >= 0"),
+    ({"max_grad_norm": 0.0}, "max_grad_norm=0.0 must be > 0"),
 ])
 def test_bad_values_are_rejected(overrides, expected):
     with pytest.raises(configs.ConfigError, match=None) as e:
         configs.with_overrides(configs.get("skill1"), overrides)
-    assert expected in str(e.value)
+    assert expected in str(e.value) and "\n" not in str(e.value)
+
+
+def test_every_preset_is_valid_and_a_gridless_network_ignores_the_grid_check():
+    for name in configs.names():
+        configs.validate(configs.get(name))
+    mlp = configs.with_overrides(configs.get("skill1"), {"actor_network": "mlp", "critic_network": "mlp",
+                                                         "max_basis": 2})
+    assert mlp.max_basis == 2  # only DyKAN has basis columns to fit
 
 
 def test_start_bank_is_for_skill_runs_and_a_missing_one_names_the_command(tmp_path):

@@ -7,6 +7,8 @@ import importlib.util
 import json
 import os
 import shutil
+import subprocess
+import sys
 
 import jax
 import jax.numpy as jnp
@@ -144,6 +146,9 @@ def test_a_memory_planner_is_fed_its_previous_weights_in_evaluation(planner_run,
     (["--noise", "0.5", "--episodes", "0"], "must be >= 1"),
     (["--noise", "0.5", "--method", "hiker", "roman", "--checkpoint", "x"], "names one hierarchy"),
     (["--noise", "0.5", "--deadline-s", "0"], "must be a finite number of seconds > 0"),
+    (["--noise", "0.5", "--cases", "3-1"], "case range '3-1' is empty"),
+    (["--noise", "0.5", "--worlds", "0"], "argument --worlds: worlds 0 must be >= 1"),
+    (["--noise", "0.5", "--chunk", "0"], "argument --chunk: chunk (decisions per call) 0 must be >= 1"),
 ])
 def test_bad_arguments_are_one_line_errors(argv, message, capsys):
     with pytest.raises(SystemExit) as e:
@@ -151,6 +156,17 @@ def test_bad_arguments_are_one_line_errors(argv, message, capsys):
     assert e.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()[-1]
     assert message in err
+
+
+def test_a_missing_checkpoint_is_the_whole_output_in_one_line(tmp_path):
+    """As a user sees it (a fresh process): no import-time chatter before the error
+    (mujoco-mjx prints a line per absent optional Warp module when brax imports it)."""
+    missing = tmp_path / "none"
+    run = subprocess.run([sys.executable, "evaluate.py", "--noise", "0.5", "--checkpoint", str(missing)],
+                         cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert run.returncode == 2
+    lines = (run.stdout + run.stderr).strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"evaluate.py: error: {missing}: no such directory"), lines
 
 
 def test_a_deadline_passed_before_any_cell_writes_nothing_and_says_so(tmp_path, capsys):

@@ -93,6 +93,20 @@ def _write(path, **overrides):
   return str(path)
 
 
+@pytest.mark.parametrize("args, message", [
+  (["--noise", "-1"], "--noise -1: give a noise level in cm >= 0"),
+  (["--noise", "nan"], "--noise nan: give a noise level"),
+  (["--episodes", "0"], "--episodes 0: give at least 1"),
+  (["--played-fraction", "2"], "--played-fraction 2.0: give a share in [0, 1]"),
+])
+def test_bad_cli_arguments_are_one_line_errors(tmp_path, capsys, args, message):
+  out = tmp_path / "d.npz"
+  with pytest.raises(SystemExit):
+    demos.main(["--subtasks", "7", *args, "--out", str(out)])
+  err = capsys.readouterr().err.strip().splitlines()[-1]
+  assert message in err and not out.exists()
+
+
 def test_missing_file_error_names_path_and_command(tmp_path):
   p = str(tmp_path / "chain2.npz")
   with pytest.raises(demos.DemoFileError, match="does not exist") as e:

@@ -42,6 +42,7 @@ import argparse
 import dataclasses
 import hashlib
 import json
+import math
 import os
 import shlex
 import sys
@@ -294,6 +295,10 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
   args = ap.parse_args(argv)
   if args.start_bank is not None and args.cases:
     ap.error("--start-bank is for skill demos (--subtasks); long-horizon episodes play their own starts")
+  if not (math.isfinite(args.noise) and args.noise >= 0):
+    ap.error(f"--noise {args.noise:g}: give a noise level in cm >= 0")
+  if args.episodes < 1:
+    ap.error(f"--episodes {args.episodes}: give at least 1")
   if not 0.0 <= args.played_fraction <= 1.0:
     ap.error(f"--played-fraction {args.played_fraction}: give a share in [0, 1]")
   if not 0.0 <= args.apart_fraction <= 1.0:

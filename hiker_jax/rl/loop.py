@@ -104,6 +104,21 @@ def load_lab_demos(config: configs.TrainConfig, path: Optional[str] = None) -> D
     )
 
 
+def _refuse_to_overwrite(run_dir: str) -> None:
+    """A fresh run must not start in a folder that holds a run's checkpoints: raises
+    FileExistsError (naming --resume) before its config.json or logs are touched."""
+    if not os.path.isdir(os.path.join(run_dir, "checkpoints")):
+        return
+    ckpt = checkpoint.Checkpointer(run_dir)
+    latest = ckpt.latest_step()
+    ckpt.close()
+    if latest is not None:
+        raise FileExistsError(
+            f"{run_dir} already holds checkpoints (latest: {latest}); "
+            f"continue it with --resume {run_dir} or choose another --out"
+        )
+
+
 def save_config(config: configs.TrainConfig, run_dir: str) -> None:
     if jax.process_index() == 0:
         with open(os.path.join(run_dir, "config.json"), "w") as f:
@@ -290,8 +305,10 @@ def train(
     the registry networks. resume: continue from run_dir's latest checkpoint.
     stop_after_iterations: stop (with a checkpoint) after that many iterations in total,
     as an interrupted run would. Raises TrainingDiverged on a non-finite loss."""
-    os.makedirs(run_dir, exist_ok=True)
     configs.validate(config)
+    if not resume:
+        _refuse_to_overwrite(run_dir)  # before anything is written or compiled
+    os.makedirs(run_dir, exist_ok=True)
     if config.backend == "auto" or config.num_envs is None:
         config = resolve_platform(config, say)
     uses_demos = config.bc_strength > 0 or config.gail_strength > 0
@@ -321,12 +338,6 @@ def train(
     say(f"config {config.name}:\n" + json.dumps(config.to_dict(), indent=2))
     save_config(config, run_dir)
     ckpt = checkpoint.Checkpointer(run_dir, keep=config.keep_checkpoints)
-    if not resume and ckpt.latest_step() is not None:
-        ckpt.close()
-        raise FileExistsError(
-            f"{run_dir} already holds checkpoints (latest: {ckpt.latest_step()}); "
-            f"continue it with --resume {run_dir} or choose another --out"
-        )
     if resume:
         abstract = checkpoint.abstract_like(jax.eval_shape(trainer.init, jax.random.PRNGKey(0)), state_sh)
         state = ckpt.restore(abstract)

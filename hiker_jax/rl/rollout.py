@@ -10,6 +10,7 @@ from typing import Callable
 
 import jax
 import jax.numpy as jnp
+from hiker_jax import _quiet_mjx  # noqa: F401  (before brax, which imports mujoco.mjx)
 from brax.envs.base import Env, State
 from flax import struct
 

@@ -25,6 +25,7 @@ from typing import Any, Optional
 import jax
 import jax.numpy as jnp
 import optax
+from hiker_jax import _quiet_mjx  # noqa: F401  (before brax, which imports mujoco.mjx)
 from brax.envs.base import Env, State
 from flax import struct
 
