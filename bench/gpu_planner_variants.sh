@@ -19,6 +19,7 @@ declare -A recipe=(
   [default]=""
   [warm]="bc_strength=1.0 init_log_std=-2.0 critic_warmup_iterations=10 freeze_obs_stats=true"
 )
+rm -rf runs/planner_default runs/planner_warm x y  # a fresh call trains afresh
 for name in "${!recipe[@]}"; do
   ( time timeout "${TRAIN_TIMEOUT:-520}" python3 train.py --config planner --out runs/planner_$name --no-progress \
       --set $common ${recipe[$name]} ) > runs/planner_$name.log 2>&1 &

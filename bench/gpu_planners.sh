@@ -10,7 +10,7 @@
 # (e.g. runs/export/skill1,runs/export/skill2 from bench/gpu_skills.sh on this machine).
 set -uo pipefail
 out="${OUT:-out}"; mkdir -p "$out"
-minutes="${1:-6}"; worlds="${2:-1024}"; shift 2 || true
+minutes="${1:-6}"; worlds="${2:-1024}"; shift $(( $# < 2 ? $# : 2 ))  # MINUTES and WORLDS, as many as were given
 source "$(dirname "$0")/gpu_setup.sh"
 export XLA_PYTHON_CLIENT_MEM_FRACTION=0.3
 logs=/tmp/planner_logs; mkdir -p $logs
@@ -27,23 +27,31 @@ fi
 common="num_envs=$worlds max_minutes=$minutes bc_pretrain_steps=3000 log_every_iterations=10 checkpoint_every_iterations=50"
 roman_skills=$(echo runs/export/roman/skill{1,2,3,4,5,6,7} | tr ' ' ',')
 case " $planners " in *" hiker "*)
+rm -rf runs/planner_seed0  # a fresh call trains afresh
 ( time timeout $train_timeout python3 train.py --config planner --out runs/planner_seed0 --no-progress \
     --set $common skill_runs=$hiker_skills "$@" ) > $logs/train_planner.log 2>&1 & ;;
 esac
 case " $planners " in *" roman "*)
+rm -rf runs/roman_planner_seed0
 ( time timeout $train_timeout python3 train.py --config roman_planner --out runs/roman_planner_seed0 --no-progress \
     --set $common skill_runs=$roman_skills "$@" ) > $logs/train_roman_planner.log 2>&1 & ;;
 esac
 wait
 echo "=== trained $(date -u +%T)"
-for n in planner roman_planner; do grep -v -i warp $logs/train_$n.log | grep -v '^  ' | tail -5; done
+names=$(for p in $planners; do [ $p = hiker ] && echo planner || echo ${p}_planner; done)  # the runs this call trained
+for n in $names; do grep -v -i warp $logs/train_$n.log | grep -v '^  ' | tail -5; done
 rm -rf runs/export/hiker_hierarchy runs/export/roman_hierarchy
-python3 -m hiker_jax.policy_io --planner-run runs/planner_seed0 --out runs/export/hiker_hierarchy 2>&1 | grep -v -i warp &
-python3 -m hiker_jax.policy_io --planner-run runs/roman_planner_seed0 --out runs/export/roman_hierarchy --weights-dtype int8 2>&1 | grep -v -i warp &
+case " $planners " in *" hiker "*)
+python3 -m hiker_jax.policy_io --planner-run runs/planner_seed0 --out runs/export/hiker_hierarchy 2>&1 | grep -v -i warp & ;;
+esac
+case " $planners " in *" roman "*)
+python3 -m hiker_jax.policy_io --planner-run runs/roman_planner_seed0 --out runs/export/roman_hierarchy --weights-dtype int8 2>&1 | grep -v -i warp & ;;
+esac
 wait
 rm -rf runs/planner_logs; cp -r $logs runs/planner_logs
-files="runs/export/hiker_hierarchy runs/export/roman_hierarchy runs/planner_logs"
-for n in planner roman_planner; do files="$files runs/${n}_seed0/config.json runs/${n}_seed0/metrics.csv runs/${n}_seed0/reward_curves.png runs/${n}_seed0/bc_pretrain_loss.csv"; done
+files="runs/planner_logs"
+for n in $names; do [ $n = planner ] && files="$files runs/export/hiker_hierarchy" || files="$files runs/export/roman_hierarchy"; done
+for n in $names; do files="$files runs/${n}_seed0/config.json runs/${n}_seed0/metrics.csv runs/${n}_seed0/reward_curves.png runs/${n}_seed0/bc_pretrain_loss.csv"; done
 tar czf "$out/planners.tar.gz" $files 2>&1
 [ -f "$out/experts.log" ] && tail -30 "$out/experts.log"
 ls -la "$out"

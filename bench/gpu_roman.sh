@@ -8,7 +8,7 @@
 #   bash bench/gpu_roman.sh MINUTES WORLDS [extra --set overrides...]   (on the GPU machine)
 set -uo pipefail
 out="${OUT:-out}"; mkdir -p "$out"
-minutes="${1:-6}"; worlds="${2:-512}"; shift 2 || true
+minutes="${1:-6}"; worlds="${2:-512}"; shift $(( $# < 2 ? $# : 2 ))  # MINUTES and WORLDS, as many as were given
 source "$(dirname "$0")/gpu_setup.sh"
 # Seven processes share the card: each preallocates an eighth of its memory.
 export XLA_PYTHON_CLIENT_MEM_FRACTION=0.12
@@ -24,6 +24,8 @@ train_timeout="${TRAIN_TIMEOUT:-480}"
   wait; }
 echo "=== demos ready $(date -u +%T)"
 common="num_envs=$worlds max_minutes=$minutes bc_pretrain_steps=20000 bc_strength=1.0 bc_steps=4000000 init_log_std=-2.0 checkpoint_every_iterations=50 log_every_iterations=10 total_env_steps=100000000"
+# a fresh call trains afresh (a run folder with checkpoints refuses a fresh run; an export, a new one)
+rm -rf runs/roman_skill{1,2,3,4,5,6,7}_seed0 runs/export/roman
 for k in 1 2 3 4 5 6 7; do
   chain=$(( k % 2 ? 1 : 2 ))
   ( time timeout $train_timeout python3 train.py --config roman_skill$k --out runs/roman_skill${k}_seed0 --no-progress \

@@ -23,8 +23,10 @@ train() {  # STAGE [overrides]: each chain's run, side by side
     if [ $stage = resume ]; then run=runs/skill$k; [ -d ${run}_ft ] && run=${run}_ft
       [ -f $run/config.json ] || { echo "$run is not here: the machine went cold since the first call"; exit 2; }
       args="--resume $run --set max_minutes=$minutes"
-    elif [ $stage = ft ]; then args="--config skill$k --out runs/skill${k}_ft --set $common max_minutes=$FINETUNE init_from=runs/export/skill${k}_last bc_pretrain_steps=0 actor_learning_rate=0.0001 checkpoint_every_iterations=10 keep_checkpoints=100 demos=runs/demos/chain${k}_200.npz $*"
-    else args="--config skill$k --out runs/skill$k --set $common max_minutes=$minutes bc_pretrain_steps=20000 init_log_std=-2.0 demos=runs/demos/chain${k}_200.npz $*"; fi
+    elif [ $stage = ft ]; then rm -rf runs/skill${k}_ft
+      args="--config skill$k --out runs/skill${k}_ft --set $common max_minutes=$FINETUNE init_from=runs/export/skill${k}_last bc_pretrain_steps=0 actor_learning_rate=0.0001 checkpoint_every_iterations=10 keep_checkpoints=100 demos=runs/demos/chain${k}_200.npz $*"
+    else rm -rf runs/skill$k  # a fresh first stage trains afresh
+      args="--config skill$k --out runs/skill$k --set $common max_minutes=$minutes bc_pretrain_steps=20000 init_log_std=-2.0 demos=runs/demos/chain${k}_200.npz $*"; fi
     ( time python3 train.py --no-progress $args ) > "$out/train_skill${k}_$stage.log" 2>&1 &
   done; wait
   for k in $chains; do grep -v -i warp "$out/train_skill${k}_$stage.log" | grep -v '^  "' | tail -6; done

@@ -16,7 +16,7 @@ chain="${1:?usage: experiments/dagger.sh CHAIN [ROUNDS] [OUTDIR]}"; rounds="${2:
 case "$chain" in 1|2) ;; *) echo "CHAIN must be 1 or 2, got $chain" >&2; exit 2;; esac
 demos="${DEMOS:-runs/demos/chain${chain}_200.npz}"
 if [ "$chain" = 1 ]; then subtasks="1 3 5 7"; else subtasks="2 4 6"; fi
-[ -f "$demos" ] || python -m envs.lab.demos --subtasks $subtasks --episodes 200 --noise 0.5 --seed 1 --out "$demos"
+[ -f "$demos" ] || python -m envs.lab.demos --subtasks $subtasks --episodes 200 --noise 0.5 --seed "$chain" --out "$demos"  # as bench/gpu_*.sh make them
 mkdir -p "$dir"
 fit() {  # fit ROUND [BC_DEMOS]; a round already fitted is kept (and not re-evaluated)
   [ -d "$dir/r$1" ] && { echo "round $1: kept $dir/r$1"; return; }
