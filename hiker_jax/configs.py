@@ -60,6 +60,9 @@ class TrainConfig:
     grid_step: Optional[float] = 0.1  # DyKAN / KAN grid spacing lambda
     max_basis: Optional[int] = None  # None: the registry's default
     rank: Optional[int] = None  # None: the registry's default
+    # DyKAN: Algorithm 1's step_incre, optimiser steps between merges of the pending sets
+    # into B (the first merge at this step); None: the network's default (10)
+    merge_interval: Optional[int] = None
     init_log_std: float = -1.0986  # log(1/3): ML-Agents' std 1 on actions it divides by 3
     # --- PPO (ROMAN / ML-Agents) -------------------------------------------------------
     num_envs: Optional[int] = None  # None: 1024 on an accelerator, cpu_num_envs on CPU
@@ -379,7 +382,7 @@ def validate(config: TrainConfig) -> None:
         raise ConfigError(f"noise_cm={config.noise_cm} must be a finite number of cm >= 0")
     if config.grid_step is not None and not (math.isfinite(config.grid_step) and config.grid_step > 0):
         raise ConfigError(f"grid_step={config.grid_step} must be > 0 (or none for networks without a grid)")
-    for key in ("max_basis", "rank"):
+    for key in ("max_basis", "rank", "merge_interval"):
         if getattr(config, key) is not None and getattr(config, key) < 1:
             raise ConfigError(f"{key}={getattr(config, key)} must be a positive integer (or none: the network's default)")
     _check_initial_grid(config)

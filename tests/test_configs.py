@@ -94,6 +94,26 @@ def test_typed_overrides():
     assert configs.with_overrides(configs.get("skill1"), {"subtasks": (7, 5, 3, 1)}).subtasks == (7, 5, 3, 1)
 
 
+def test_dykan_options_reach_every_dykan_of_the_agent():
+    """grid_step, max_basis, rank and merge_interval (--set) build the actor's and both
+    critics' DyKANs, and the merge interval lands in their grid state (Algorithm 1)."""
+    import jax
+    import jax.numpy as jnp
+
+    from hiker_jax.rl import actor_critic
+
+    config = configs.with_overrides(configs.get("skill1"), dict(
+        configs.parse_override(a) for a in ["merge_interval=3", "max_basis=40", "rank=2", "grid_step=0.2"]))
+    agent = actor_critic.build(config, observation_size=6, action_size=4, total_iterations=10)
+    for net in (agent.actor, agent.critic_e, agent.critic_i):
+        m = net.module
+        assert (m.merge_interval, m.max_basis, m.rank, m.grid_step) == (3, 40, 2, 0.2)
+        grid = net.module.init(jax.random.PRNGKey(0), jnp.zeros((1, 6)))["grid"]
+        assert {int(v) for v in jax.tree.leaves({k: layer["merge_interval"] for k, layer in grid.items()})} == {3}
+    default = actor_critic.build(configs.get("skill1"), observation_size=6, action_size=4, total_iterations=10)
+    assert default.actor.module.merge_interval == 10
+
+
 @pytest.mark.parametrize("fn, arg, expected", [
     (configs.get, "skill3", "valid: skill1, skill1_dykan_0.2"),
     (configs.parse_override, "nope=1", "valid keys: subtasks"),
@@ -121,6 +141,7 @@ def test_bad_input_raises_one_line_config_error(fn, arg, expected):
     ({"grid_step": 0.0}, "grid_step=0.0 must be > 0"),
     ({"rank": 0}, "rank=0 must be a positive integer"),
     ({"max_basis": 0}, "max_basis=0 must be a positive integer"),
+    ({"merge_interval": 0}, "merge_interval=0 must be a positive integer"),
     ({"max_basis": 2}, "more than max_basis=2; raise max_basis to at least 23"),
     ({"grid_step": 0.001}, "needs 2003 basis functions"),  # the default 64 columns
     ({"entropy_cost": -1.0}, "entropy_cost=-1.0 must be >= 0"),

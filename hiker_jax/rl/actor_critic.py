@@ -111,7 +111,7 @@ def build(config, observation_size: int, action_size: int, total_iterations: int
 
     def overrides(name: str) -> dict:
         kw = {"hidden": tuple(config.hidden)}
-        keys = ("grid_step", "max_basis", "rank") if name.startswith("dykan") else ("grid_step",)
+        keys = ("grid_step", "max_basis", "rank", "merge_interval") if name.startswith("dykan") else ("grid_step",)
         if name.startswith(("dykan", "kan")):
             for key in keys:
                 if getattr(config, key) is not None:
