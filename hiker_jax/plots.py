@@ -359,7 +359,9 @@ def plot_heatmap(cells: Sequence, path: Optional[str] = None, labels: Optional[M
     if labels is None:
         from hiker_jax.evaluation import METHOD_LABELS as labels
     methods = list(dict.fromkeys(_field(c, "method") for c in cells))
-    fig, axes = plt.subplots(1, len(methods), figsize=(1.0 + 5.0 * len(methods), 3.4), squeeze=False,
+    rows = max(len(heatmap_table(cells, m)[0]) for m in methods) if methods else 1
+    # height follows the noise rows (4 levels: the paper's 3.4 in; one level: a strip, not a tall band)
+    fig, axes = plt.subplots(1, len(methods), figsize=(1.0 + 5.0 * len(methods), 1.4 + 0.5 * rows), squeeze=False,
                              gridspec_kw={"wspace": 0.35})
     image = None
     for ax, m in zip(axes[0], methods):
