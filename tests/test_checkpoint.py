@@ -65,7 +65,8 @@ def test_fresh_run_refuses_to_overwrite(setup, tmp_path):
 
 def test_nan_loss_stops_and_keeps_last_good_checkpoint(setup, tmp_path):
     """Two good iterations (checkpoint 2), then the run continues on corrupted
-    demonstrations: the behaviour-cloning loss turns NaN in iteration 2 and the run stops."""
+    demonstrations: the losses turn NaN in iteration 2 (the total, of which behaviour
+    cloning is a term, is the first the check names) and the run stops."""
     env, demos, config, agent = setup
     train(config, str(tmp_path / "nan"), env=env, demos=demos, agent=agent, stop_after_iterations=2, **QUIET)
     corrupted = dataclasses.replace(demos, obs=np.full_like(demos.obs, np.nan))

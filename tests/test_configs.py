@@ -130,11 +130,11 @@ def test_bad_input_raises_one_line_config_error(fn, arg, expected):
 
 @pytest.mark.parametrize("overrides, expected", [
     ({"subtasks": (1, 3, 5)}, "valid: {1, 3, 5, 7} or {2, 4, 6}"),
-    ({"actor_network": "transformer"}, "valid: dykan, dykan_no_dyt"),
-    ({"backend": "gpu"}, "valid: auto, mjx, mujoco"),
-    ({"unroll_length": 0}, "must be a positive integer"),
-    ({"played_start_fraction": 1.5}, "must lie in [0, 1]"),
-    ({"apart_start_fraction": -0.1}, "must lie in [0, 1]"),
+    ({"actor_network": "transformer"}, "actor_network='transformer' is unknown; valid: dykan, dykan_no_dyt"),
+    ({"backend": "gpu"}, "backend='gpu'; valid: auto, mjx, mujoco"),
+    ({"unroll_length": 0}, "unroll_length=0 must be a positive integer"),
+    ({"played_start_fraction": 1.5}, "played_start_fraction=1.5 must lie in [0, 1]"),
+    ({"apart_start_fraction": -0.1}, "apart_start_fraction=-0.1 must lie in [0, 1]"),
     ({"bc_floor": 1.5}, "bc_floor=1.5 must be in [0, 1]"),
     ({"noise_cm": -1.0}, "noise_cm=-1.0 must be a finite number of cm >= 0"),
     ({"noise_cm": float("nan")}, "noise_cm=nan must be"),

@@ -71,11 +71,13 @@ def test_merged_file_loads_with_the_expert_rows_first(idle_labels, tmp_path):
 
 def test_cli_errors_name_the_problem(capsys):
     skill = ["--policy", "hiker_jax/checkpoints/hiker/skill2"]
-    for args, named in ((["--policy", "no/dir"], "no/dir"), (skill + ["--episodes", "0"], "--episodes"),
-                        (skill + ["--start-bank", "nb.npz"], "nb.npz")):
+    for args, named in ((["--policy", "no/dir"], "no/dir: no such directory"),
+                        (skill + ["--episodes", "0"], "--episodes must be >= 1, got 0"),
+                        (skill + ["--start-bank", "nb.npz"], "start bank 'nb.npz' not found")):
         with pytest.raises(SystemExit):
             dagger.main(args + ["--out", "x.npz"])
-        assert named in capsys.readouterr().err
+        # the message line (the usage lines above it name every flag)
+        assert named in capsys.readouterr().err.strip().splitlines()[-1]
 
 
 def test_label_gap_is_measured_against_the_learners_own_actions(idle_labels):

@@ -65,6 +65,19 @@ def test_planner_trains_on_mixed_frozen_skills(planner_run):
     assert set(state.params) == {"actor", "log_std", "critic_e", "critic_i"}
     out_kernels = [x for x in jax.tree.leaves(state.params["actor"]) if x.ndim == 2 and x.shape[-1] == 2]
     assert out_kernels, "the planner's output layer has 2 units"
+    # and the iteration trained it: every parameter group moved from its initialisation
+    root, _ = planner_run
+    config = policy_io.load_policy(str(root / "planner"), observation_size=OBS, action_size=2).config
+    env = hierarchy.make_planner_env(config)
+    from hiker_jax.rl.actor_critic import build
+    from hiker_jax.rl.trainer import make_trainer
+
+    agent = build(config, env.observation_size, env.action_size, 1)
+    initial = make_trainer(config, env, agent, config.num_envs, use_demos=True).init(jax.random.PRNGKey(config.seed))
+    for group in ("actor", "log_std", "critic_e", "critic_i"):
+        moved = [float(np.abs(np.asarray(a) - np.asarray(b)).max())
+                 for a, b in zip(jax.tree.leaves(initial.params[group]), jax.tree.leaves(state.params[group]))]
+        assert 0 < max(moved) < 0.1, (group, max(moved))  # moved by training, not a new draw
 
 
 def test_planner_checkpoint_round_trips(planner_run, tmp_path):

@@ -72,10 +72,12 @@ def test_start_state_has_earlier_subtasks_done_and_not_its_own(subtask):
 
 @pytest.mark.parametrize("case", cases.CASES)
 def test_case_start_points_at_first_needed_manipulation(case):
+  """Case c needs manipulations 8-c..7, and none of them is done in its start scene: the
+  progress pointer is exactly 8-c in every one of 16 drawn scenes."""
   env = LabEnv(case=case, noise_cm=0.0, backend="mujoco")
-  state = jax.jit(env.reset)(jax.random.PRNGKey(case))
-  assert int(state.info["subtask"]) >= 8 - case
-  assert float(state.metrics["success"]) == 0.0
+  state = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(case), 16))
+  np.testing.assert_array_equal(np.asarray(state.info["subtask"]), 8 - case)
+  assert not np.asarray(state.metrics["success"]).any()
 
 
 def test_jit_vmap_and_brax_wrappers(all_env):

@@ -15,10 +15,15 @@ def env():
 
 
 def _frames_or_skip(env, states, **kw):
+  """render(...) where a GL context can be made; a skip naming the backend where none can.
+  Only the context is probed: a failure inside render itself fails the test."""
+  import mujoco
+
   try:
-    return render(env, states, **kw)
+    mujoco.Renderer(env.scene.model, 16, 16).close()
   except Exception as e:  # no GL backend: EGL / OSMesa missing
     pytest.skip(f"no headless GL backend (MUJOCO_GL={os.environ.get('MUJOCO_GL')}): {e}")
+  return render(env, states, **kw)
 
 
 def test_render_png_and_mp4(env, tmp_path):

@@ -127,16 +127,28 @@ def test_every_notebook_is_tested_shipped_and_current():
 
 def test_runs_group_by_method_and_seed_with_a_band(tmp_path):
     """Fig. 4's grouping reads model, method and seed from config.json; two seeds of one
-    method give a band that contains both curves."""
+    method (seed 1's rewards a shifted copy of seed 0's) give a band that contains both
+    curves, with mean halfway."""
+    import csv
+    import gzip
+
     import numpy as np
 
     from hiker_jax import analysis, plots
 
     shipped = ROOT / "results" / "h100-2026-12-12" / "skill1"
+    with gzip.open(shipped / "metrics.csv.gz", "rt") as f:
+        rows = list(csv.DictReader(f))
     for seed in (0, 1):
         run = tmp_path / f"skill1_seed{seed}"
         run.mkdir()
-        shutil.copy(shipped / "metrics.csv.gz", run / "metrics.csv.gz")
+        with gzip.open(run / "metrics.csv.gz", "wt", newline="") as f:
+            out = csv.DictWriter(f, fieldnames=list(rows[0]))
+            out.writeheader()
+            for row in rows:
+                value = row["reward_window/mean"]
+                shifted = str(float(value) - 2.0 * seed) if value not in ("", "nan") else value
+                out.writerow({**row, "reward_window/mean": shifted})
         config = json.loads((shipped / "config.json").read_text())
         (run / "config.json").write_text(json.dumps({**config, "seed": seed}))
     finetune = tmp_path / "skill1_finetune"
@@ -153,7 +165,11 @@ def test_runs_group_by_method_and_seed_with_a_band(tmp_path):
     assert method == "DyKAN λ=0.1" and [r.seed for r in seeds] == [0, 1]
     curves = [plots.series(r.columns, "reward_window/mean") for r in seeds]
     x, mid, lo, hi = plots.seed_band(curves)
-    assert len(x) and np.all(lo <= mid) and np.all(mid <= hi)
+    on_x = [np.interp(x, cx, cy) for cx, cy in curves]
+    assert len(x) > 10
+    np.testing.assert_allclose(lo, on_x[1], atol=1e-5)  # seed 1 lies 2 below seed 0 everywhere
+    np.testing.assert_allclose(hi, on_x[0], atol=1e-5)
+    np.testing.assert_allclose(mid, on_x[0] - 1.0, atol=1e-5)
     fig = plots.plot_training_curves(analysis.curve_groups(groups))
     assert any(len(ax.collections) for ax in fig.axes)  # the band is drawn
 

@@ -59,9 +59,12 @@ def test_oracle_driven_steps_execute_the_labelled_skill(case2):
 
 
 def test_cli_errors_name_the_problem(capsys):
-    for args, named in ((["--checkpoint", "no/dir"], "no/dir"), (["--cases", "9"], "cases"),
-                        (["--with", "nothere.npz"], "nothere.npz"), (["--oracle-fraction", "2"], "oracle_fraction"),
-                        (["--handover-timeout", "-1"], "timeout")):
+    for args, named in ((["--checkpoint", "no/dir"], "no/dir: no such directory"),
+                        (["--cases", "9"], "cases [9] invalid; give one or more of 1..7"),
+                        (["--with", "nothere.npz"], "demonstration file 'nothere.npz' does not exist"),
+                        (["--oracle-fraction", "2"], "oracle_fraction (2.0) in [0, 1]"),
+                        (["--handover-timeout", "-1"], "--handover-timeout must be >= 0, got -1")):
         with pytest.raises(SystemExit):
             planner_dagger.main(args + ["--out", "x.npz"])
-        assert named in capsys.readouterr().err
+        # the message line (the usage lines above it name every flag)
+        assert named in capsys.readouterr().err.strip().splitlines()[-1]

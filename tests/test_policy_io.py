@@ -86,11 +86,11 @@ def test_older_orbax_export_loads_and_repacks_bit_for_bit(tmp_path, capsys):
     (tmp_path / "empty").mkdir()
     for bad, message in ((["--repack", str(tmp_path / "empty")], "no exported policy at or below"),
                          (["--repack", str(tmp_path / "missing")], "no such directory"),
-                         (["--repack", str(root), "--out", str(tmp_path / "x")], "no --out"),
-                         (["--repack", str(root), "--weights-dtype", "int8"], "--weights-dtype")):
+                         (["--repack", str(root), "--out", str(tmp_path / "x")], "no --out, --checkpoint or --weights-dtype"),
+                         (["--repack", str(root), "--weights-dtype", "int8"], "no --out, --checkpoint or --weights-dtype")):
         with pytest.raises(SystemExit):
             policy_io.main(bad)
-        assert message in capsys.readouterr().err
+        assert message in capsys.readouterr().err.strip().splitlines()[-1]  # not the usage lines
 
 
 def test_an_export_holding_both_forms(tmp_path):

@@ -14,24 +14,38 @@ def policy():
     return policy_io.init_policy(config, 52, 4, jax.random.PRNGKey(0), obs_stats=stats)
 
 
+def _last_error_line(capsys) -> str:
+    """The message of an argparse error (its usage lines above name every flag)."""
+    return capsys.readouterr().err.strip().splitlines()[-1]
+
+
 def test_counts_and_export_round_trip(policy, tmp_path):
     cells = skill_eval.evaluate_skill(policy, (1, 7), 0.5, episodes=3, backend="mujoco", max_decisions=6)
     assert cells[1]["episodes"] == 3 and cells[7]["episodes"] == 3
-    assert all(0.0 <= cells[s]["success"] <= 1.0 for s in (1, 7))
-    policy_io.export_policy(policy, str(tmp_path / "p"))
-    again = skill_eval.evaluate_skill(policy_io.load_policy(str(tmp_path / "p")), (1, 7), 0.5, episodes=3,
-                                      backend="mujoco", max_decisions=6)
-    assert {s: cells[s] for s in (1, 7)} == {s: again[s] for s in (1, 7)}
+    # the shipped skill model 1 presses the button within 150 decisions: a result that depends on
+    # the weights (success and its mean length), the same again from the policy exported and reloaded
+    shipped = policy_io.load_policy("hiker_jax/checkpoints/hiker/skill1")
+    first = skill_eval.evaluate_skill(shipped, (7,), 0.5, episodes=3, backend="mujoco", max_decisions=150)
+    assert first[7]["success"] > 0 and first[7]["mean_decisions"] is not None
+    policy_io.export_policy(shipped, str(tmp_path / "p"))
+    again = skill_eval.evaluate_skill(policy_io.load_policy(str(tmp_path / "p")), (7,), 0.5, episodes=3,
+                                      backend="mujoco", max_decisions=150)
+    assert first[7] == again[7]
 
 
-def test_cli_errors(policy, tmp_path, capsys):
+@pytest.mark.parametrize("bad, message", [
+    (["--noise", "-1"], "--noise must be >= 0 cm, got [-1.0]"),
+    (["--episodes", "0"], "--episodes must be > 0, got 0"),
+    (["--subtasks", "8"], "--subtasks must be in 1..7, got [8]"),
+])
+def test_cli_errors(policy, tmp_path, capsys, bad, message):
     with pytest.raises(SystemExit):
         skill_eval.main(["--policy", str(tmp_path / "missing")])
-    assert "missing" in capsys.readouterr().err
+    assert str(tmp_path / "missing") in _last_error_line(capsys)
     policy_io.export_policy(policy, str(tmp_path / "p"))
-    for bad in (["--noise", "-1"], ["--episodes", "0"], ["--subtasks", "8"]):
-        with pytest.raises(SystemExit):
-            skill_eval.main(["--policy", str(tmp_path / "p"), *bad])
+    with pytest.raises(SystemExit):
+        skill_eval.main(["--policy", str(tmp_path / "p"), *bad])
+    assert message in _last_error_line(capsys)
 
 
 def test_smaller_exports_shrink_and_act_like_the_float32_policy(tmp_path):
@@ -69,7 +83,7 @@ def built_envs(monkeypatch) -> list:
     return built
 
 
-def test_the_arm_is_the_robot_of_every_episode_and_a_bad_robot_errors(policy, monkeypatch):
+def test_the_arm_is_the_robot_of_every_episode_and_a_bad_robot_errors(policy, monkeypatch, capsys):
     """robot="panda" builds every manipulation's env with the Franka arm (issue 10's fine-tunes
     are chosen this way) and plays the same episode counts; an unknown robot is an error in the
     API and the CLI."""
@@ -81,16 +95,18 @@ def test_the_arm_is_the_robot_of_every_episode_and_a_bad_robot_errors(policy, mo
         skill_eval.evaluate_skill(policy, (1,), 0.5, episodes=2, backend="mujoco", max_decisions=4, robot="ur5")
     with pytest.raises(SystemExit):
         skill_eval.main(["--policy", "hiker_jax/checkpoints/hiker/skill1", "--robot", "ur5"])
+    assert "invalid choice: 'ur5'" in _last_error_line(capsys)
 
 
-def test_apart_starts_build_every_env_with_home_apart_and_exclude_a_bank(policy, monkeypatch, tmp_path):
+def test_apart_starts_build_every_env_with_home_apart_and_exclude_a_bank(policy, monkeypatch, tmp_path, capsys):
     built = built_envs(monkeypatch)
     cells = skill_eval.evaluate_skill(policy, (1, 7), 0.5, episodes=2, backend="mujoco", max_decisions=4,
                                       apart_starts=True)
     assert [env.apart_start_fraction for env in built] == [1.0, 1.0] and cells[1]["episodes"] == 2
-    with pytest.raises(SystemExit):
+    with pytest.raises(SystemExit):  # refused before the bank is read (it need not exist)
         skill_eval.main(["--policy", "hiker_jax/checkpoints/hiker/skill1", "--apart-starts",
                          "--start-bank", str(tmp_path / "bank.npz")])
+    assert "give --start-bank or --apart-starts, not both" in _last_error_line(capsys)
 
 
 def test_episode_ends_sort_every_episode_and_an_idle_hand_never_meets_the_objective():
