@@ -112,6 +112,10 @@ def test_missing_file_error_names_path_and_command(tmp_path):
   with pytest.raises(demos.DemoFileError, match="does not exist") as e:
     demos.load(p)
   assert p in str(e.value) and "python -m envs.lab.demos --subtasks 2 4 6" in str(e.value)
+  other = str(tmp_path / "mine.npz")  # a name of no shipped set: the command for each kind
+  with pytest.raises(demos.DemoFileError, match="does not exist") as e:
+    demos.load(other)
+  assert f"--out {other}" in str(e.value) and "--subtasks 2 4 6" in str(e.value) and "--cases 1 2 3 4 5 6 7" in str(e.value)
 
 
 @pytest.mark.parametrize("overrides, match", [

@@ -106,7 +106,9 @@ def _command_for(path: str) -> str:
   name = os.path.basename(path)
   if name in DEFAULT_SETS:
     return DEFAULT_SETS[name].replace("envs/lab/data/" + name, path)
-  return f"python -m envs.lab.demos --subtasks 1 3 5 7 --episodes 20 --noise 0.5 --out {path}"
+  # a name we do not know: the command for each kind of file (skill chains, a planner's)
+  return (f"python -m envs.lab.demos --subtasks 1 3 5 7 --episodes 20 --noise 0.5 --out {path} "
+          f"(chain 2: --subtasks 2 4 6; a planner's long-horizon demos: --cases 1 2 3 4 5 6 7)")
 
 
 def default_path(name: str) -> str:
