@@ -17,10 +17,10 @@ def env():
 def _frames_or_skip(env, states, **kw):
   """render(...) where a GL context can be made; a skip naming the backend where none can.
   Only the context is probed: a failure inside render itself fails the test."""
-  import mujoco
+  from envs.lab.render import _renderer  # the context render() makes (MUJOCO_GL's backend)
 
   try:
-    mujoco.Renderer(env.scene.model, 16, 16).close()
+    _renderer(env.scene.model, 16, 16).close()
   except Exception as e:  # no GL backend: EGL / OSMesa missing
     pytest.skip(f"no headless GL backend (MUJOCO_GL={os.environ.get('MUJOCO_GL')}): {e}")
   return render(env, states, **kw)
