@@ -105,7 +105,7 @@ else:
 # a call's run was resumed: its window of episodes starts again). The first two panels'
 # exports are the shipped skills, in hiker_jax/checkpoints/hiker/ (until 2026-12-24 in
 # gpu_skills/); the third is skill model 2's script run again on an H100 (issue 5's card),
-# its export in results/h100-2026-12-24/skill2_timed/export_last.
+# its export in git history (git checkout 0c4274e -- results/h100-2026-12-24/skill2_timed/export_last).
 
 # %%
 STAGED = {
