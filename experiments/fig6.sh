@@ -6,7 +6,7 @@
 # of cases 3..7 costs ~1 G physics steps per 1,000 episodes per noise level: on one H100
 # (~0.8 M physics steps/s at best) that is ~20 minutes per method, more than one 10-minute
 # call; EPISODES=100 fits. EVAL_DEADLINE=S passes --deadline-s S: a cut run writes what ended.
-# NOISE="0.5 2.0" picks the levels. SPLIT=1 runs one process per method and level side by
+# NOISE="0.5 2.0" picks the levels, CASES="7" the cases (default 1..7). SPLIT=1 runs one process per method and level side by
 # side and joins each method's parts into fig6_METHOD.json (evaluate.py --merge);
 # PARTS="hiker:1.0 roman:2.0 ..." runs just those method:level parts. Side by side did not
 # make four parts fit a call: four 100-episode parts on one H100 (2026-12-23) left 58-84 %
@@ -21,7 +21,7 @@ methods="${*:-hiker roman expert}"
 levels="${NOISE:-0.5 1.0 1.5 2.0}"
 evaluate() {  # METHOD DIR NOISE...: one evaluate.py process, timed; DIR/fig6_METHOD.{json,png,log}
   local m=$1 dir=$2; shift 2
-  ( time python3 evaluate.py --method $m --noise "$@" --episodes "${EPISODES:-1000}" ${EVAL_DEADLINE:+--deadline-s $EVAL_DEADLINE} \
+  ( time python3 evaluate.py --method $m --noise "$@" --episodes "${EPISODES:-1000}" ${CASES:+--cases $CASES} ${EVAL_DEADLINE:+--deadline-s $EVAL_DEADLINE} \
       --json "$dir/fig6_$m.json" --png "$dir/fig6_$m.png" --no-progress ) > "$dir/fig6_$m.log" 2>&1
   grep -v -i warp "$dir/fig6_$m.log"
 }
