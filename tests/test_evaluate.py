@@ -58,7 +58,7 @@ def planner_run(tmp_path_factory):
 
 
 def test_planner_trains_on_mixed_frozen_skills(planner_run):
-    _, state = planner_run
+    root, state = planner_run
     assert int(state.iteration) == 1 and int(state.env_steps) == NUM_ENVS * UNROLL
     # the planner's policy has 2 outputs (beta); no skill parameter is in what Adam trains
     assert state.params["log_std"].shape == (2,)
@@ -66,7 +66,6 @@ def test_planner_trains_on_mixed_frozen_skills(planner_run):
     out_kernels = [x for x in jax.tree.leaves(state.params["actor"]) if x.ndim == 2 and x.shape[-1] == 2]
     assert out_kernels, "the planner's output layer has 2 units"
     # and the iteration trained it: every parameter group moved from its initialisation
-    root, _ = planner_run
     config = policy_io.load_policy(str(root / "planner"), observation_size=OBS, action_size=2).config
     env = hierarchy.make_planner_env(config)
     from hiker_jax.rl.actor_critic import build

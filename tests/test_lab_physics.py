@@ -51,8 +51,8 @@ def test_random_actions_stay_finite_and_physical(cenv):
     dims = [int(c.dim) for c in d.contact[: d.ncon]]
     for dim in set(dims):
       assert dims.count(dim) <= cap, (dim, dims.count(dim))
-  # the rack, which these random hands do not reach, rests on its support (the cabinet's
-  # floor or top, by the scene's draw) as at the start: within 1 cm, in every world
+  # the rack, which these random hands do not reach, rests on one of its supports (the
+  # cabinet's floor or top, by the scene's draw): within 1 cm, in every world
   rack_z = q[:, s.q_rack + 2]
   assert ((np.abs(rack_z - (s.cabinet_floor_top + s.rack_base_half_z)) < 0.01)
           | (np.abs(rack_z - (s.cabinet_top + s.rack_base_half_z)) < 0.01)).all(), rack_z

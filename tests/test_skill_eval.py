@@ -33,15 +33,18 @@ def test_counts_and_export_round_trip(policy, tmp_path):
     assert first[7] == again[7]
 
 
+def test_a_missing_policy_is_named(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        skill_eval.main(["--policy", str(tmp_path / "missing")])
+    assert str(tmp_path / "missing") in _last_error_line(capsys)
+
+
 @pytest.mark.parametrize("bad, message", [
     (["--noise", "-1"], "--noise must be >= 0 cm, got [-1.0]"),
     (["--episodes", "0"], "--episodes must be > 0, got 0"),
     (["--subtasks", "8"], "--subtasks must be in 1..7, got [8]"),
 ])
 def test_cli_errors(policy, tmp_path, capsys, bad, message):
-    with pytest.raises(SystemExit):
-        skill_eval.main(["--policy", str(tmp_path / "missing")])
-    assert str(tmp_path / "missing") in _last_error_line(capsys)
     policy_io.export_policy(policy, str(tmp_path / "p"))
     with pytest.raises(SystemExit):
         skill_eval.main(["--policy", str(tmp_path / "p"), *bad])
