@@ -99,7 +99,8 @@ def main(argv=None) -> int:
     last = result.history[-1] if result.history else {}
     summary = {k: round(v, 4) for k, v in last.items()
                if k.startswith(("success/", "reward/")) and math.isfinite(v)}
-    print(f"done: {run_dir} (env steps {int(result.state.env_steps)}) {json.dumps(summary)}")
+    # success/reward are NaN (left out) until the worlds have played one episode cap
+    print(f"done: {run_dir} (env steps {int(result.state.env_steps)})" + (f" {json.dumps(summary)}" if summary else ""))
     return 0
 
 

@@ -318,7 +318,11 @@ def merge_evaluations(paths: Sequence[str]) -> tuple[dict, list]:
         raise ValueError("merge_evaluations needs one or more evaluate.py --json files")
     meta, cells, seen, parts, not_run = {}, [], {}, [], []
     for path in paths:
-        part, part_cells = load_evaluation(path)
+        try:
+            part, part_cells = load_evaluation(path)
+        except (ValueError, KeyError, TypeError, OSError) as e:  # not JSON, not gzip, no cells
+            detail = f"no {e} entry" if isinstance(e, KeyError) else str(e)
+            raise ValueError(f"{path}: not an evaluate.py --json file ({detail})") from e
         not_run.extend(part.get("not_run") or [])
         for key in MERGE_SAME:
             if key in meta and part.get(key) != meta[key]:

@@ -527,11 +527,16 @@ def format_progress(cells: Sequence[CellResult]) -> str:
     head = f"{'method':8s} {'noise':>8s} " + " ".join(f"{'Case ' + str(c):>7s}" for c in cases)
     lines = ["Manipulations done per episode (mean / needed)", head, "-" * len(head)]
     by_cell = {(c.method, c.noise_cm, c.case): c for c in cells}
+
+    def entry(cell):  # a cut cell's mean covers only its ended episodes: marked *
+        return f"{cell.manipulations_done:4.1f}/{cell.case}{'*' if cell.unfinished else ''}"
+
     for m in methods:
         for n in sorted({c.noise_cm for c in cells if c.method == m}):
-            row = [f"{by_cell[m, n, c].manipulations_done:4.1f}/{c}" if (m, n, c) in by_cell else f"{'-':>6s}"
-                   for c in cases]
+            row = [entry(by_cell[m, n, c]) if (m, n, c) in by_cell else f"{'-':>6s}" for c in cases]
             lines.append(f"{METHOD_LABELS[m]:8s} {str(n) + ' cm':>8s} " + " ".join(f"{r:>7s}" for r in row))
+    if any(c.unfinished for c in cells):
+        lines.append("* cut by the deadline: the mean of the episodes that ended")
     return "\n".join(lines)
 
 

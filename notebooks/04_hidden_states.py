@@ -21,6 +21,8 @@ import os
 
 import jax
 
+if os.path.basename(os.getcwd()) == "notebooks" and os.path.isdir("../hiker_jax"):
+    os.chdir("..")  # Jupyter starts the kernel in notebooks/; the paths here are from the repository root
 SMALL = os.environ.get("HIKER_NB_SMALL") == "1"
 FIGURES = os.environ.get("HIKER_FIGURES", "docs/figures")
 RUNS = os.environ.get("HIKER_NB_RUNS", os.pathsep.join(

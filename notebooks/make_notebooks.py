@@ -44,10 +44,11 @@ def to_notebook(source: str) -> nbformat.NotebookNode:
     return nb
 
 
-def execute(nb: nbformat.NotebookNode, timeout: int = 1800) -> nbformat.NotebookNode:
-    """Run every cell top to bottom in a fresh python3 kernel started in the repository root
-    (it inherits this process's environment); raises CellExecutionError on the first error."""
-    NotebookClient(nb, timeout=timeout, kernel_name="python3", resources={"metadata": {"path": str(ROOT)}}).execute()
+def execute(nb: nbformat.NotebookNode, timeout: int = 1800, path: pathlib.Path = ROOT) -> nbformat.NotebookNode:
+    """Run every cell top to bottom in a fresh python3 kernel started in `path` (the
+    repository root; the tests start it in notebooks/, as Jupyter does), inheriting this
+    process's environment; raises CellExecutionError on the first error."""
+    NotebookClient(nb, timeout=timeout, kernel_name="python3", resources={"metadata": {"path": str(path)}}).execute()
     return nb
 
 

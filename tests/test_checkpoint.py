@@ -7,7 +7,7 @@ import jax
 import numpy as np
 import pytest
 
-from hiker_jax import checkpoint
+from hiker_jax import checkpoint, configs
 from hiker_jax.rl import actor_critic
 from hiker_jax.rl.loop import TrainingDiverged, train
 from toy_env import small_config, toy_setup
@@ -61,6 +61,19 @@ def test_fresh_run_refuses_to_overwrite(setup, tmp_path):
         train(other, str(tmp_path / "run"), env=env, demos=demos, agent=agent, **QUIET)
     # the refused run touched nothing of the one there: a --resume still pairs its own config
     assert {name: (tmp_path / "run" / name).read_bytes() for name in saved} == saved
+
+
+@pytest.mark.parametrize("source, match", [
+    ("missing", "no such directory"),
+    ("empty", r"neither a run directory \(no config.json\) nor an exported policy"),
+])
+def test_bad_init_from_is_refused_before_anything_is_written(setup, tmp_path, source, match):
+    env, demos, config, agent = setup
+    (tmp_path / "empty").mkdir()
+    finetune = dataclasses.replace(config, init_from=str(tmp_path / source))
+    with pytest.raises(configs.ConfigError, match=f"^init_from={tmp_path / source}: {match}"):
+        train(finetune, str(tmp_path / "run"), env=env, demos=demos, agent=agent, **QUIET)
+    assert not (tmp_path / "run").exists()
 
 
 def test_nan_loss_stops_and_keeps_last_good_checkpoint(setup, tmp_path):

@@ -240,6 +240,9 @@ def test_pool_results_do_not_depend_on_the_pool_size():
     assert cell.stopped_at == {"7": 0} and cell.manipulations_done == 1.0  # over the ended episodes
     table = evaluation.format_table([cell])
     assert f">={cell.success_rate:5.1f}" in table and f"{int((~done).sum())} of 3 episodes still playing" in table
+    # the manipulations-done table marks the cut cell too
+    assert "1.0/1*" in evaluation.format_progress([cell])
+    assert "*" not in evaluation.format_progress([dataclasses.replace(cell, unfinished=0)])
     (whole,) = evaluation.group_cells("expert", [1.0], [1], 3, tail, 1.0, 0).values()
     assert (whole.successes, whole.unfinished) == (3, 0) and ">=" not in evaluation.format_table([whole])
 
@@ -371,11 +374,14 @@ def test_merge_joins_parts_of_one_table_and_refuses_clashes(tmp_path, capsys):
     rerun = str(tmp_path / "rerun.json")  # the cell the deadline left out, played by a later call
     assert _evaluate_module().main(["--merge", joined, part("g.json", [(1.5, 6, 4)]), "--json", rerun]) == 0
     assert analysis.load_evaluation(rerun)[0]["not_run"] == []
+    not_json = tmp_path / "notes.json"
+    not_json.write_text("{not json")
     for argv, message in [
         (["--merge", a, a, "--json", out], "is also in"),
         (["--merge", a, part("d.json", [(2.0, 1, 1)]), "--noise", "0.5", "--json", out], "no --noise"),
         (["--merge", a, part("e.json", [(2.0, 1, 1)]).replace("e.json", "f.json"), "--json", out], "no such file"),
         (["--merge", a, b], "needs --json"),
+        (["--merge", a, str(not_json), "--json", out], f"{not_json}: not an evaluate.py --json file"),
     ]:
         with pytest.raises(SystemExit):
             _evaluate_module().main(argv)

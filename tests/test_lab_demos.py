@@ -140,13 +140,14 @@ def test_malformed_file_errors(tmp_path, overrides, match):
 def test_not_an_npz_and_pickled_arrays_are_refused(tmp_path):
   p = tmp_path / "planner.npz"
   p.write_bytes(b"not a zip file")
-  with pytest.raises(demos.DemoFileError, match="not a readable .npz") as e:
+  with pytest.raises(demos.DemoFileError, match="is not an .npz archive") as e:
     demos.load(str(p))
   assert "--cases 1 2 3 4 5 6 7" in str(e.value)
   q = tmp_path / "pickled.npz"
   np.savez(q, obs=np.array([{"a": 1}], dtype=object))
-  with pytest.raises(demos.DemoFileError, match="not a readable .npz without pickle"):
+  with pytest.raises(demos.DemoFileError, match="holds pickled \\(object\\) arrays, which are not loaded") as e:
     demos.load(str(q))
+  assert "allow_pickle" not in str(e.value)  # numpy's advice to unpickle is not passed on
 
 
 @pytest.mark.parametrize("name, kind, groups", [

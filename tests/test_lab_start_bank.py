@@ -171,3 +171,17 @@ def test_demos_from_played_starts_begin_at_bank_scenes(bank, tmp_path, capsys):
     with pytest.raises(SystemExit):
         demos.main(["--cases", "7", "--start-bank", path, "--out", out])
     assert "--start-bank is for skill demos" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--episodes", "0"], "--episodes must be >= 1, got 0"),
+    (["--noise", "-1"], "--noise must be >= 0 cm, got [-1.0]"),
+    (["--noise", "nan"], "--noise must be >= 0 cm, got [nan]"),
+])
+def test_recording_arguments_name_the_bad_flag(argv, message, tmp_path, capsys):
+  from envs.lab import start_bank
+
+  with pytest.raises(SystemExit):
+    start_bank.main(argv + ["--out", str(tmp_path / "bank.npz")])
+  assert capsys.readouterr().err.strip().splitlines()[-1].endswith(message)
+  assert not (tmp_path / "bank.npz").exists()

@@ -84,7 +84,8 @@ def _execute(name, figures, extra_env, monkeypatch):
     for key, value in extra_env.items():
         monkeypatch.setenv(key, value)
     nb = make_notebooks.to_notebook((NOTEBOOKS / f"{name}.py").read_text())
-    return make_notebooks.execute(nb, timeout=600)  # CellExecutionError (cell, traceback) on failure
+    # the kernel starts in notebooks/, where `jupyter lab notebooks/` starts it
+    return make_notebooks.execute(nb, timeout=600, path=NOTEBOOKS)  # CellExecutionError (cell, traceback) on failure
 
 
 @pytest.mark.parametrize("name", sorted(FIGURES))

@@ -172,8 +172,10 @@ def recording_parser(prog: str, description: str) -> argparse.ArgumentParser:
 def parse_recording_args(p: argparse.ArgumentParser, argv: Optional[Sequence[str]]) -> argparse.Namespace:
   """Parsed and checked (a one-line error otherwise); backend "auto" resolved."""
   a = p.parse_args(argv)
-  if a.episodes < 1 or any(n < 0 for n in a.noise):
-    p.error("--episodes must be >= 1 and --noise >= 0")
+  if a.episodes < 1:
+    p.error(f"--episodes must be >= 1, got {a.episodes}")
+  if not all(n >= 0 for n in a.noise):  # NaN too
+    p.error(f"--noise must be >= 0 cm, got {a.noise}")
   if any(c not in range(1, 8) for c in a.cases):
     p.error(f"--cases must be in 1..7, got {a.cases}")
   if a.backend == "auto":

@@ -125,10 +125,11 @@ def save_config(config: configs.TrainConfig, run_dir: str) -> None:
             json.dump(config.to_dict(), f, indent=2)
 
 
-def load_config(run_dir: str) -> configs.TrainConfig:
+def load_config(run_dir: str, flag: str = "--resume") -> configs.TrainConfig:
+    """run_dir's config.json; flag names what pointed at run_dir in the error."""
     path = os.path.join(run_dir, "config.json")
     if not os.path.exists(path):
-        raise configs.ConfigError(f"--resume {run_dir}: no config.json there (not a run directory)")
+        raise configs.ConfigError(f"{flag} {run_dir}: no config.json there (not a run directory)")
     with open(path) as f:
         raw = json.load(f)
     hints = typing.get_type_hints(configs.TrainConfig)
@@ -158,6 +159,20 @@ def is_exported_policy(source_dir: str) -> bool:
     from hiker_jax import policy_io
 
     return not os.path.isdir(os.path.join(source_dir, "checkpoints")) and policy_io.is_exported(source_dir)
+
+
+def check_init_source(source_dir: str) -> None:
+    """A cheap check of init_from before anything is written or compiled: a run directory
+    (config.json and checkpoints/) or an exported policy. Raises ConfigError."""
+    if not os.path.isdir(source_dir):
+        raise configs.ConfigError(f"init_from={source_dir}: no such directory")
+    if is_exported_policy(source_dir):
+        return
+    if not os.path.exists(os.path.join(source_dir, "config.json")):
+        raise configs.ConfigError(f"init_from={source_dir}: neither a run directory (no config.json) "
+                                  f"nor an exported policy (python -m hiker_jax.policy_io)")
+    if not os.path.isdir(os.path.join(source_dir, "checkpoints")):
+        raise configs.ConfigError(f"init_from={source_dir}: a run directory without checkpoints/")
 
 
 def init_actor_from_policy(source_dir: str, fresh: TrainState) -> TrainState:
@@ -194,7 +209,7 @@ def init_learned_from(source_dir: str, fresh: TrainState, make_env=make_lab_env)
     exported policy (a shipped skill) gives the actor only (init_actor_from_policy)."""
     if is_exported_policy(source_dir):
         return init_actor_from_policy(source_dir, fresh)
-    source = load_config(source_dir)
+    source = load_config(source_dir, flag="init_from")
     env = make_env(source)
     agent = actor_critic.build(source, env.observation_size, env.action_size,
                                configs.total_iterations(source))
@@ -308,7 +323,8 @@ def train(
     configs.validate(config)
     if not resume:
         _refuse_to_overwrite(run_dir)  # before anything is written or compiled
-    os.makedirs(run_dir, exist_ok=True)
+        if config.init_from:
+            check_init_source(config.init_from)
     if config.backend == "auto" or config.num_envs is None:
         config = resolve_platform(config, say)
     uses_demos = config.bc_strength > 0 or config.gail_strength > 0
@@ -336,6 +352,7 @@ def train(
     demos_device = parallel.put_replicated(demo_arrays, mesh) if demo_arrays is not None else None
 
     say(f"config {config.name}:\n" + json.dumps(config.to_dict(), indent=2))
+    os.makedirs(run_dir, exist_ok=True)  # only now: a bad env, demo file or start bank wrote nothing
     save_config(config, run_dir)
     ckpt = checkpoint.Checkpointer(run_dir, keep=config.keep_checkpoints)
     if resume:
