@@ -16,7 +16,7 @@
 import os
 
 if os.path.basename(os.getcwd()) == "notebooks" and os.path.isdir("../hiker_jax"):
-    os.chdir("..")  # Jupyter starts the kernel in notebooks/; the paths here are from the repository root
+    os.chdir("..")  # Jupyter starts in notebooks/; paths are from the root
 SMALL = os.environ.get("HIKER_NB_SMALL") == "1"  # nothing here is slow; kept for symmetry
 FIGURES = os.environ.get("HIKER_FIGURES", "docs/figures")
 SKILL = "hiker_jax/checkpoints/hiker/skill1"

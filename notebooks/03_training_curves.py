@@ -23,7 +23,7 @@ import glob
 import os
 
 if os.path.basename(os.getcwd()) == "notebooks" and os.path.isdir("../hiker_jax"):
-    os.chdir("..")  # Jupyter starts the kernel in notebooks/; the paths here are from the repository root
+    os.chdir("..")  # Jupyter starts in notebooks/; paths are from the root
 SMALL = os.environ.get("HIKER_NB_SMALL") == "1"  # the logs are small: nothing to shorten
 FIGURES = os.environ.get("HIKER_FIGURES", "docs/figures")
 LOGS = os.environ.get("HIKER_NB_LOGS", "results").split(os.pathsep)  # folders searched for runs

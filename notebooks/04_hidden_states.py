@@ -22,18 +22,17 @@ import os
 import jax
 
 if os.path.basename(os.getcwd()) == "notebooks" and os.path.isdir("../hiker_jax"):
-    os.chdir("..")  # Jupyter starts the kernel in notebooks/; the paths here are from the repository root
+    os.chdir("..")  # Jupyter starts in notebooks/; paths are from the root
 SMALL = os.environ.get("HIKER_NB_SMALL") == "1"
 FIGURES = os.environ.get("HIKER_FIGURES", "docs/figures")
 RUNS = os.environ.get("HIKER_NB_RUNS", os.pathsep.join(
     ["hiker_jax/checkpoints/hiker/skill1", "hiker_jax/checkpoints/hiker/skill2"])).split(os.pathsep)
 ACCELERATOR = jax.default_backend() != "cpu"
 BACKEND = "mjx" if ACCELERATOR else "mujoco"
-# The paper's 20,000 states per manipulation where there is an accelerator to collect them;
-# t-SNE of tens of thousands of points takes a while (scikit-learn is CPU only).
+# the paper's 20,000 on an accelerator
 SAMPLES = 60 if SMALL else (20_000 if ACCELERATOR else 1_000)
 WORLDS = 2 if SMALL else (256 if ACCELERATOR else 16)  # episodes per manipulation and round
-STEPS = 40 if SMALL else None  # decisions per episode (None: the episode cap)
+STEPS = 40 if SMALL else None  # decisions per episode (None: to the cap)
 SEED = 0
 
 # %%
@@ -73,7 +72,7 @@ print("\n".join(notes))
 # layer that separates the manipulations better than its input would beat.
 
 # %%
-# A network no run has is left out (said above); one only some runs have is an empty panel.
+# A network no run has is left out; one only some have is an empty panel.
 present = {column for (_, column), value in panels.items() if value is not None}
 fig = plots.plot_tsne({k: v for k, v in panels.items() if k[1] in present},
                       missing="not in an exported policy\n(set HIKER_NB_RUNS to a run directory)")
