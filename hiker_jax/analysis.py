@@ -19,6 +19,7 @@
 from __future__ import annotations
 
 import dataclasses
+import gzip
 import json
 import os
 from typing import Any, Mapping, Optional, Sequence
@@ -72,8 +73,6 @@ PACKED_COLUMNS = ("env_steps",)
 
 def read_bundle(path: str) -> tuple[str, list[dict]]:
     """A pack_runs file's note and its runs as stored, each with its whole config."""
-    import gzip
-
     if not os.path.isfile(path):
         raise FileNotFoundError(f"{path}: no such run bundle")
     with gzip.open(path, "rt") as f:
@@ -98,8 +97,6 @@ def pack_runs(paths: Sequence[str], out: str, note: str = "", merge: Sequence[st
     bundled run of the same path. Runs are kept sorted by path. Returns the bundle. Raises
     ValueError for a path that is not a run directory, FileNotFoundError for a missing
     bundle."""
-    import gzip
-
     if not out.endswith(RUN_BUNDLE_SUFFIX):
         raise ValueError(f"{out}: a run bundle's name ends with {RUN_BUNDLE_SUFFIX}")
     runs = []
@@ -291,8 +288,6 @@ def curve_groups(groups: Mapping[str, Mapping[str, Sequence[RunLog]]]) -> dict:
 def load_evaluation(path: str):
     """evaluate.py's --json (or that file gzipped, PATH ending .gz: results/ keeps some so):
     (meta without the cells, [evaluation.CellResult])."""
-    import gzip
-
     from hiker_jax.evaluation import CellResult
 
     with (gzip.open(path, "rt") if path.endswith(".gz") else open(path)) as f:
@@ -320,7 +315,7 @@ def merge_evaluations(paths: Sequence[str]) -> tuple[dict, list]:
     for path in paths:
         try:
             part, part_cells = load_evaluation(path)
-        except (ValueError, KeyError, TypeError, OSError) as e:  # not JSON, not gzip, no cells
+        except (ValueError, KeyError, TypeError, AttributeError, EOFError, gzip.BadGzipFile) as e:  # not its JSON
             detail = f"no {e} entry" if isinstance(e, KeyError) else str(e)
             raise ValueError(f"{path}: not an evaluate.py --json file ({detail})") from e
         not_run.extend(part.get("not_run") or [])

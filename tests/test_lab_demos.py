@@ -148,6 +148,11 @@ def test_not_an_npz_and_pickled_arrays_are_refused(tmp_path):
   with pytest.raises(demos.DemoFileError, match="holds pickled \\(object\\) arrays, which are not loaded") as e:
     demos.load(str(q))
   assert "allow_pickle" not in str(e.value)  # numpy's advice to unpickle is not passed on
+  r = tmp_path / "damaged.npz"
+  with zipfile.ZipFile(r, "w") as z:
+    z.writestr("obs.npy", b"\x93NUMPY garbage")
+  with pytest.raises(demos.DemoFileError, match="could not be read"):
+    demos.load(str(r))
 
 
 @pytest.mark.parametrize("name, kind, groups", [

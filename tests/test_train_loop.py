@@ -137,7 +137,7 @@ def test_init_from_copies_the_learned_parts_only(tmp_path):
     source run's networks, optimiser and normaliser, with its own worlds and counters
     (here a different num_envs, so the env state could not have been restored)."""
     from toy_env import toy_setup
-    from hiker_jax.rl.loop import LEARNED, init_learned_from, train
+    from hiker_jax.rl.loop import LEARNED, check_init_source, init_learned_from, train
 
     env, demos = toy_setup()
     config, agent = _warmup_setup(env)
@@ -145,6 +145,7 @@ def test_init_from_copies_the_learned_parts_only(tmp_path):
                 progress=False, say=lambda m: None).state
     other = dataclasses.replace(config, num_envs=2 * config.num_envs, seed=config.seed + 1)
     fresh = jax.jit(make_trainer(other, env, agent, other.num_envs, use_demos=True).init)(jax.random.PRNGKey(1))
+    check_init_source(str(tmp_path / "src"))  # what train() checks first: a run directory passes
     state = init_learned_from(str(tmp_path / "src"), fresh, make_env=lambda c: env)
     for name in LEARNED:
         for a, b in zip(jax.tree.leaves(getattr(state, name)), jax.tree.leaves(getattr(src, name))):
@@ -157,6 +158,7 @@ def test_init_from_copies_the_learned_parts_only(tmp_path):
     # an exported policy (what ships under hiker_jax/checkpoints) gives the actor only
     from hiker_jax import policy_io
     policy_io.export_policy(policy_io.load_policy(str(tmp_path / "src")), str(tmp_path / "export"))
+    check_init_source(str(tmp_path / "export"))  # an export passes too
     state = init_learned_from(str(tmp_path / "export"), fresh, make_env=lambda c: env)
     for part in (lambda s: s.params["actor"], lambda s: s.params["log_std"], lambda s: s.net_state["actor"],
                  lambda s: s.obs_stats):

@@ -127,15 +127,15 @@ def load(path: str) -> Demos:
   if not os.path.isfile(path):
     raise DemoFileError(f"demonstration file {path!r} does not exist; {remake}")
   if not zipfile.is_zipfile(path):
-    raise DemoFileError(f"demonstration file {path!r} is not an .npz archive; {remake}")
+    raise DemoFileError(f"demonstration file {path!r} is not an .npz archive (or is truncated); {remake}")
   try:
     with np.load(path, allow_pickle=False) as z:
       data = {k: z[k] for k in z.files}
-  except ValueError as e:  # an object array: loading it would unpickle
-    raise DemoFileError(f"demonstration file {path!r} holds pickled (object) arrays, which are not "
-                        f"loaded; {remake}") from e
-  except Exception as e:  # a damaged archive
-    raise DemoFileError(f"demonstration file {path!r} could not be read ({e}); {remake}") from e
+  except Exception as e:
+    if isinstance(e, ValueError) and "allow_pickle" in str(e):  # an object array: loading it would unpickle
+      raise DemoFileError(f"demonstration file {path!r} holds pickled (object) arrays, which are not "
+                          f"loaded; {remake}") from e
+    raise DemoFileError(f"demonstration file {path!r} could not be read ({e}); {remake}") from e  # damaged
   missing = [k for k in (*ARRAYS, "episode_group", "meta_json") if k not in data]
   if missing:
     raise DemoFileError(f"demonstration file {path!r} lacks array(s) {missing}; {remake}")
