@@ -20,6 +20,8 @@ import os
 import sys
 import time
 
+from hiker_jax import cli
+
 PROG = "evaluate.py"
 BACKENDS = ("auto", "mjx", "mujoco")
 
@@ -83,7 +85,7 @@ def _parser() -> argparse.ArgumentParser:
     from hiker_jax.configs import ROBOTS
     from hiker_jax.evaluation import DEFAULT_CHECKPOINTS, METHODS
 
-    p = argparse.ArgumentParser(prog=PROG, description="Long-horizon success table of HIKER / ROMAN / the scripted expert.")
+    p = cli.ArgumentParser(prog=PROG, description="Long-horizon success table of HIKER / ROMAN / the scripted expert.")
     p.add_argument("--noise", type=_noise, nargs="+", metavar="CM",
                    help="noise levels in cm (the paper: 0.5 1.0 1.5 2.0)")
     p.add_argument("--cases", type=_cases, nargs="+", default=[[1, 2, 3, 4, 5, 6, 7]], metavar="C",

@@ -22,6 +22,8 @@ import math
 import os
 import sys
 
+from hiker_jax import cli
+
 PROG = "train.py"
 
 
@@ -31,7 +33,7 @@ def _fail(message: str, status: int = 2) -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog=PROG, description="Train a HIKER skill model or a Fig. 4 baseline.")
+    p = cli.ArgumentParser(prog=PROG, description="Train a HIKER skill model or a Fig. 4 baseline.")
     p.add_argument("--config", help="config name (see --list)")
     p.add_argument("--set", dest="overrides", nargs="+", action="extend", default=[], metavar="KEY=VALUE",
                    help="override config fields, e.g. --set num_envs=256 value_clip=true hidden=32,32")

@@ -30,6 +30,8 @@ from typing import Optional, Sequence
 import jax
 import jax.numpy as jnp
 
+from hiker_jax import cli
+
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class MeanActor:
@@ -74,7 +76,7 @@ def main(argv=None) -> int:
     from hiker_jax import policy_io
     from hiker_jax.configs import ROBOTS
 
-    p = argparse.ArgumentParser(prog="python -m hiker_jax.skill_eval", description=__doc__.split("\n")[0])
+    p = cli.ArgumentParser(prog="python -m hiker_jax.skill_eval", description=__doc__.split("\n")[0])
     p.add_argument("--policy", required=True, help="a skill's run directory or exported policy")
     p.add_argument("--noise", type=float, nargs="+", default=[0.5], help="noise levels, cm")
     p.add_argument("--episodes", type=int, default=1000, help="episodes per manipulation")

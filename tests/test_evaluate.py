@@ -166,8 +166,8 @@ def test_bad_arguments_are_one_line_errors(argv, message, capsys):
     with pytest.raises(SystemExit) as e:
         _evaluate_module().main(argv)
     assert e.value.code == 2
-    err = capsys.readouterr().err.strip().splitlines()[-1]
-    assert message in err
+    lines = capsys.readouterr().err.strip().splitlines()  # the error alone, no usage block
+    assert len(lines) == 1 and lines[0].startswith("evaluate.py: error: ") and message in lines[0], lines
 
 
 def test_a_missing_checkpoint_is_the_whole_output_in_one_line(tmp_path):

@@ -1,0 +1,10 @@
+"""Command-line parsing for train.py, evaluate.py and skill_eval: errors in one line."""
+import argparse
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse's parser, but a bad argument prints "PROG: error: MESSAGE (see --help)"
+    alone, not the usage block above it (status 2, as argparse)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
