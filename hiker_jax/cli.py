@@ -1,4 +1,4 @@
-"""Command-line parsing for train.py, evaluate.py and skill_eval: errors in one line."""
+"""Command-line parsing for this package's CLIs and train.py, evaluate.py: errors in one line."""
 import argparse
 
 

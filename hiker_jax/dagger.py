@@ -15,7 +15,6 @@ shipped skill 2's states the labels differ from its actions far more than on the
 """
 from __future__ import annotations
 
-import argparse
 import json
 import shlex
 import sys
@@ -81,9 +80,9 @@ def merge(first: Sequence, arrays: dict) -> dict:
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     from envs.lab import demos as lab_demos
-    from hiker_jax import policy_io
+    from hiker_jax import cli, policy_io
 
-    p = argparse.ArgumentParser(prog="python -m hiker_jax.dagger", description=__doc__.split("\n")[0])
+    p = cli.ArgumentParser(prog="python -m hiker_jax.dagger", description=__doc__.split("\n")[0])
     p.add_argument("--policy", required=True, help="a skill's run directory or exported policy")
     p.add_argument("--checkpoint", type=int, default=None, help="a run dir's iteration (default: latest)")
     p.add_argument("--subtasks", type=int, nargs="+", default=None, help="default: the skill's chain")

@@ -20,7 +20,6 @@ its previous weights) alone.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import shlex
 import sys
@@ -133,9 +132,9 @@ def label_hierarchy(h, cases: Sequence[int], episodes: int, noise_cm: float = 0.
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     from envs.lab import demos as lab_demos
-    from hiker_jax import dagger, policy_io
+    from hiker_jax import cli, dagger, policy_io
 
-    p = argparse.ArgumentParser(prog="python -m hiker_jax.planner_dagger", description=__doc__.split("\n")[0])
+    p = cli.ArgumentParser(prog="python -m hiker_jax.planner_dagger", description=__doc__.split("\n")[0])
     p.add_argument("--checkpoint", default=None, help="the hierarchy's directory (default: the shipped HIKER)")
     p.add_argument("--cases", type=int, nargs="+", default=[1, 2, 3, 4, 5, 6, 7])
     p.add_argument("--episodes", type=int, default=30, help="episodes per case")

@@ -22,7 +22,6 @@ config names its skills' directories. Export a trained hierarchy for shipping wi
 """
 from __future__ import annotations
 
-import argparse
 import csv
 import dataclasses
 import json
@@ -39,7 +38,7 @@ import numpy as np
 import orbax.checkpoint as ocp
 from flax import serialization
 
-from hiker_jax import configs
+from hiker_jax import cli, configs
 from hiker_jax.rl import normalize
 
 POLICY_FILE = "policy.msgpack"  # an export's arrays
@@ -510,7 +509,7 @@ def export_hierarchy(planner_run: str, out_dir: str, weights_dtype: str = "float
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(
+    p = cli.ArgumentParser(
         prog="python -m hiker_jax.policy_io",
         description="Export trained policies for shipping: a hierarchy (planner + its skills) "
                     "or one skill run; or repack older exports into the one-file form.")

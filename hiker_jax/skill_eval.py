@@ -21,7 +21,6 @@ goal row is the one to compare with the chain's per-manipulation success.
 """
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import sys
