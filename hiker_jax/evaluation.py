@@ -38,6 +38,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
 from typing import Callable, NamedTuple, Optional, Sequence
@@ -67,12 +68,15 @@ DEFAULT_CHUNK = 100  # decisions per jitted call (10 s of simulated time)
 # Worlds stepped at once. MJX throughput grows with the batch (H200, results/h200-2026-12-12:
 # 19.4k env steps/s at 1,024 worlds, 28.8k at 4,096, 36.9k at 32,768); C MuJoCo: all cores.
 DEFAULT_WORLDS = {"accelerator": 8192, "cpu": 64}
-# Worlds of the tail pool (see play_pool): once every episode has started and no more than
-# this many are still playing, they move to a pool this wide. MJX pays for every world of
-# the batch at every step (an episode that fails runs to the 2,400-decision cap: about 4
-# minutes at 2,048 worlds on an H200, 100 ms a decision), and a narrow batch steps faster.
+# Widths of the tail pools (see play_pool): once every episode has started and no more than
+# W are still playing, they move to a pool W wide (the narrowest that holds them). MJX pays
+# for every world of the batch at every step (an episode that fails runs to the
+# 2,400-decision cap: about 4 minutes at 2,048 worlds on an H200, 100 ms a decision), and a
+# narrow batch steps faster. One width of 128 was not enough: case 2 at 1,000 episodes, four
+# levels on 4,000 worlds, left ~200 failures playing the whole pool to the cap (H100,
+# 2026-12-24, cut at 480 s); at 1,024 worlds a decision costs about a third of 4,096's.
 # C MuJoCo pays per playing world already (idle worlds cost nothing): no tail pool.
-DEFAULT_TAIL_WORLDS = {"mjx": 128, "mujoco": None}  # by LabEnv backend
+DEFAULT_TAIL_WORLDS = {"mjx": (1024, 256), "mujoco": None}  # by LabEnv backend
 
 
 @dataclasses.dataclass(frozen=True)
@@ -268,13 +272,14 @@ class PoolRun:
     success: np.ndarray  # (E,) bool
     length: np.ndarray  # (E,) int32 decisions until the episode ended
     pointer: np.ndarray  # (E,) int32 state.info["subtask"] at the end
-    compile_s: float  # compiling the pool's programs (the tail pool's beside the wide one's)
+    compile_s: float  # compiling the pool's programs (the tail pools' beside the wide one's)
     wall_s: float  # playing, after compile_s
-    tail_from: Optional[int]  # episodes ended when the last ones moved to the tail pool (None: never)
+    tail_from: Optional[int]  # episodes ended when the last ones first moved to a tail pool (None: never)
     # Stopped at play_pool's deadline before every episode ended: the episodes still playing
     # then have length 0 (ended is False) and `playing_age` their decisions so far.
     complete: bool = True
     playing_age: Optional[np.ndarray] = None  # (E,) int32, 0 for episodes not playing at the stop
+    tail_moves: tuple = ()  # ((width, episodes ended then), ...): each move to a narrower pool
 
     @property
     def ended(self) -> np.ndarray:
@@ -284,12 +289,13 @@ class PoolRun:
 
 def play_pool(runner: PoolRunner, rng: jax.Array, num_episodes: int, chunk: int = DEFAULT_CHUNK,
               on_progress: Optional[Callable[[int], None]] = None,
-              tail_worlds: Optional[int] = None, deadline: Optional[float] = None) -> PoolRun:
+              tail_worlds=None, deadline: Optional[float] = None) -> PoolRun:
     """Play every episode of runner = make_pool_runner(...), `chunk` decisions per call;
-    on_progress(episodes ended) after every call. tail_worlds: once every episode has
-    started and at most this many are still playing, they move to a pool of tail_worlds
-    worlds (runner.shrink). The results are the same (each episode depends only on its
-    key), the tail faster. The narrow program compiles in a thread beside the wide one,
+    on_progress(episodes ended) after every call. tail_worlds: a width or a sequence of
+    widths; once every episode has started and at most W are still playing, they move to a
+    pool of W worlds (runner.shrink), the narrowest W that holds them, and later to a
+    narrower one as more end. The results are the same (each episode depends only on its
+    key), the tail faster. The narrow programs compile in threads beside the wide one,
     before any episode plays: compiled while the wide pool played (as until 2026-12-19), it
     had not finished 250 s into an H200 run (probably as XLA's GPU compiler autotunes on the
     device, which the playing pool keeps busy), so the tail never moved.
@@ -303,18 +309,25 @@ def play_pool(runner: PoolRunner, rng: jax.Array, num_episodes: int, chunk: int 
     t0 = time.perf_counter()
     start = runner.start.lower(rng)
     shape = start.out_info  # the pool's shapes, from the one trace of start
-    tail = None
-    if tail_worlds is not None and 0 < tail_worlds < int(shape.episode.shape[0]):
-        narrow = jax.eval_shape(lambda p: runner.shrink(p, int(tail_worlds)), shape)
-        executor = ThreadPoolExecutor(max_workers=1)
-        tail = executor.submit(lambda: runner.advance.lower(narrow, n).compile())
+    width = int(shape.episode.shape[0])
+    if tail_worlds is None:
+        tail_worlds = ()
+    elif isinstance(tail_worlds, (int, np.integer)):
+        tail_worlds = (tail_worlds,)
+    widths = sorted({int(w) for w in tail_worlds if 0 < int(w) < width}, reverse=True)
+    tails = {}
+    if widths:
+        executor = ThreadPoolExecutor(max_workers=len(widths))
+        for w in widths:
+            narrow = jax.eval_shape(lambda p, w=w: runner.shrink(p, w), shape)
+            tails[w] = executor.submit(lambda narrow=narrow: runner.advance.lower(narrow, n).compile())
         executor.shutdown(wait=False)
     start = start.compile()
     pool = start(rng)
     advance = runner.advance.lower(pool, n).compile()
-    tail_advance = tail.result() if tail is not None else None
+    tails = {w: future.result() for w, future in tails.items()}
     compile_s = time.perf_counter() - t0
-    tail_from = None
+    moves = []
     t0 = time.perf_counter()
     while True:
         pool = advance(pool, n)
@@ -323,10 +336,11 @@ def play_pool(runner: PoolRunner, rng: jax.Array, num_episodes: int, chunk: int 
             on_progress(finished)
         if finished >= num_episodes or (deadline is not None and time.perf_counter() >= deadline):
             break
-        all_started = int(pool.next_episode) >= num_episodes
-        if (tail_advance is not None and tail_from is None and all_started
-                and num_episodes - finished <= tail_worlds):
-            pool, advance, tail_from = runner.shrink(pool, int(tail_worlds)), tail_advance, finished
+        fits = [w for w in widths if num_episodes - finished <= w < width]
+        if fits and int(pool.next_episode) >= num_episodes:  # every episode started
+            width = min(fits)
+            pool, advance = runner.shrink(pool, width), tails[width]
+            moves.append((width, finished))
     wall_s = time.perf_counter() - t0
     complete, playing_age = finished >= num_episodes, None
     if not complete:  # stopped at the deadline: the decisions of the episodes still playing
@@ -334,7 +348,8 @@ def play_pool(runner: PoolRunner, rng: jax.Array, num_episodes: int, chunk: int 
         playing_age = np.zeros(pool.success.shape[0], np.int32)  # (E,) of the runner
         playing_age[episode[episode >= 0]] = age[episode >= 0]
     return PoolRun(np.asarray(pool.success), np.asarray(pool.length), np.asarray(pool.pointer),
-                   compile_s, wall_s, tail_from, complete=complete, playing_age=playing_age)
+                   compile_s, wall_s, moves[0][1] if moves else None, complete=complete,
+                   playing_age=playing_age, tail_moves=tuple(moves))
 
 
 def run_pool(runner: PoolRunner, rng: jax.Array, num_episodes: int, chunk: int = DEFAULT_CHUNK,
@@ -436,6 +451,10 @@ def evaluate(methods: Sequence[str], noises: Sequence[float], cases: Sequence[in
                             (lambda f, b=done_before: bar.update(b + f - bar.n)) if progress else None,
                             tail_worlds=DEFAULT_TAIL_WORLDS.get(backend), deadline=deadline)
             cells.update(group_cells(method, group, cases, episodes, run, time.perf_counter() - t0, seed))
+            moves = "".join(f", the last {total * len(group) - ended} on {w}" for w, ended in run.tail_moves)
+            bar.write(f"{METHOD_LABELS[method]}, {', '.join(map(str, group))} cm: {total * len(group)} episodes on "
+                      f"{min(worlds, total * len(group))} worlds{moves}; compiled in {run.compile_s:.0f} s, "
+                      f"played in {run.wall_s:.0f} s", file=sys.stderr)
         results.extend(cells[n, c] for n in noises for c in cases if (n, c) in cells)
     bar.close()
     return results

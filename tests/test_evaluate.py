@@ -205,19 +205,23 @@ def test_pool_results_do_not_depend_on_the_pool_size():
     from envs.lab import LabEnv
     from hiker_jax import evaluation
 
-    lab = LabEnv(case=1, noise_cm=1.0, backend="mujoco")
+    lab = LabEnv(case=1, noise_cm=2.0, backend="mujoco")
     env, actor = evaluation.method_actor("expert", lab)
-    keys, case_index = evaluation.episode_keys(0, [1], 1.0, 3)
+    keys, case_index = evaluation.episode_keys(0, [1], 2.0, 3)  # 14, 24, 47 decisions
     wide = evaluation.make_pool_runner(env, actor, [lab.reset], keys, case_index, 3)
     # 3 worlds at once; 1 world playing the episodes in turn, in reverse order
     out = [evaluation.run_pool(wide, jax.random.PRNGKey(0), 3),
            evaluation.run_pool(evaluation.make_pool_runner(env, actor, [lab.reset], keys, case_index, 1,
                                                            order=np.array([2, 1, 0])), jax.random.PRNGKey(0), 3)]
     # 3 worlds (the same compiled programs), the last 2 playing episodes moved to a 2-world
-    # tail pool (chunks of 10 decisions, so the move happens while episodes still play)
-    tail = evaluation.play_pool(wide, jax.random.PRNGKey(0), 3, chunk=10, tail_worlds=2)
-    assert tail.tail_from is not None and tail.tail_from >= 1
+    # tail pool, then the last one to a 1-world pool (chunks of 10 decisions, so the moves
+    # happen while episodes still play); a single width moves once
+    tail = evaluation.play_pool(wide, jax.random.PRNGKey(0), 3, chunk=10, tail_worlds=(1, 2, 5))
+    assert tail.tail_moves == ((2, 1), (1, 2)) and tail.tail_from == 1
     out.append((tail.success, tail.length, tail.pointer))
+    once = evaluation.play_pool(wide, jax.random.PRNGKey(0), 3, chunk=10, tail_worlds=2)
+    assert once.tail_moves == ((2, 1),)
+    out.append((once.success, once.length, once.pointer))
     for other in out[1:]:
         for a, b in zip(out[0], other):
             np.testing.assert_array_equal(a, b)
@@ -234,7 +238,7 @@ def test_pool_results_do_not_depend_on_the_pool_size():
     assert tail.complete and tail.playing_age is None
     # evaluate's cells of the cut run: the unended episodes count as failures, and the table
     # marks the cell as a lower bound with its upper one
-    (cell,) = evaluation.group_cells("expert", [1.0], [1], 3, cut, 1.0, 0).values()
+    (cell,) = evaluation.group_cells("expert", [2.0], [1], 3, cut, 1.0, 0).values()
     assert (cell.successes, cell.unfinished) == (int(done.sum()), int((~done).sum()))
     assert cell.success_rate_at_most == 100.0 and cell.mean_success_steps == first
     assert cell.stopped_at == {"7": 0} and cell.manipulations_done == 1.0  # over the ended episodes
@@ -243,7 +247,7 @@ def test_pool_results_do_not_depend_on_the_pool_size():
     # the manipulations-done table marks the cut cell too
     assert "1.0/1*" in evaluation.format_progress([cell])
     assert "*" not in evaluation.format_progress([dataclasses.replace(cell, unfinished=0)])
-    (whole,) = evaluation.group_cells("expert", [1.0], [1], 3, tail, 1.0, 0).values()
+    (whole,) = evaluation.group_cells("expert", [2.0], [1], 3, tail, 1.0, 0).values()
     assert (whole.successes, whole.unfinished) == (3, 0) and ">=" not in evaluation.format_table([whole])
 
 
