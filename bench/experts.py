@@ -69,7 +69,7 @@ def pooled_cells(envs, policy, episodes: int, key: jax.Array, worlds: int, chunk
                   deadline=deadline)
   compile_s, wall = run.compile_s, run.wall_s
   print(f"[{label}] compiled in {compile_s:.1f} s, played in {wall:.1f} s"
-        + (f" (the last {n - run.tail_from} in the tail pool)" if run.tail_from is not None else ""), flush=True)
+        + "".join(f", the last {n - ended} on {w} worlds" for w, ended in run.tail_moves), flush=True)
   if not run.complete:
     print(f"[{label}] stopped at the deadline with {int(run.ended.sum())}/{n} episodes ended", flush=True)
   success, length, pointer = run.success, run.length, run.pointer
@@ -93,7 +93,7 @@ def pooled_cells(envs, policy, episodes: int, key: jax.Array, worlds: int, chunk
                               for k, (e, a) in enumerate(zip(ended, ages)) if not e])
     cells.append(cell)
   return dict(cells=cells, compile_s=compile_s, wall_s=wall, worlds=min(worlds, n),
-              tail_worlds=DEFAULT_TAIL_WORLDS.get(envs[0].backend), tail_from=run.tail_from,
+              tail_worlds=DEFAULT_TAIL_WORLDS.get(envs[0].backend), tail_from=run.tail_from, tail_moves=run.tail_moves,
               complete=run.complete, env_steps=int(length.sum()), decision_cap=envs[0].max_steps)
 
 

@@ -14,6 +14,9 @@
 # 1,400 episodes, in 494 s on an H200). Prefer one part per call (PARTS="hiker:1.0"),
 # the calls' JSONs joined afterwards by evaluate.py --merge. One process with two levels
 # (NOISE="0.5 2.0" EPISODES=100 ... fig6.sh hiker) played both in 271-280 s on an H200 (2026-12-24).
+# At 1,000 episodes on an H200 (2026-12-24), one process per method: CASES=7 with two levels
+# 250-290 s; since the pool shrinks in steps (hiker_jax.evaluation.DEFAULT_TAIL_WORLDS),
+# CASES=2 with four levels 161-199 s, CASES=1 74-132 s. Cases 3-6 at 1,000 are not yet run.
 set -uo pipefail
 out="${OUT:-out}"; mkdir -p "$out"
 source "$(dirname "$0")/../bench/gpu_setup.sh"
