@@ -41,7 +41,7 @@ import os
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
-from typing import Callable, NamedTuple, Optional, Sequence
+from typing import Callable, NamedTuple, Optional, Sequence, Union
 
 import jax
 import jax.numpy as jnp
@@ -73,8 +73,9 @@ DEFAULT_WORLDS = {"accelerator": 8192, "cpu": 64}
 # for every world of the batch at every step (an episode that fails runs to the
 # 2,400-decision cap: about 4 minutes at 2,048 worlds on an H200, 100 ms a decision), and a
 # narrow batch steps faster. One width of 128 was not enough: case 2 at 1,000 episodes, four
-# levels on 4,000 worlds, left ~200 failures playing the whole pool to the cap (H100,
-# 2026-12-24, cut at 480 s); at 1,024 worlds a decision costs about a third of 4,096's.
+# levels on 4,000 worlds, left ~200 failures playing the whole pool to the cap (H200,
+# 2026-12-24, cut at 220 s; with these steps: 199 s); at 1,024 worlds a decision costs about
+# a third of 4,096's.
 # C MuJoCo pays per playing world already (idle worlds cost nothing): no tail pool.
 DEFAULT_TAIL_WORLDS = {"mjx": (1024, 256), "mujoco": None}  # by LabEnv backend
 
@@ -289,7 +290,8 @@ class PoolRun:
 
 def play_pool(runner: PoolRunner, rng: jax.Array, num_episodes: int, chunk: int = DEFAULT_CHUNK,
               on_progress: Optional[Callable[[int], None]] = None,
-              tail_worlds=None, deadline: Optional[float] = None) -> PoolRun:
+              tail_worlds: Union[int, Sequence[int], None] = None,
+              deadline: Optional[float] = None) -> PoolRun:
     """Play every episode of runner = make_pool_runner(...), `chunk` decisions per call;
     on_progress(episodes ended) after every call. tail_worlds: a width or a sequence of
     widths; once every episode has started and at most W are still playing, they move to a
@@ -312,8 +314,8 @@ def play_pool(runner: PoolRunner, rng: jax.Array, num_episodes: int, chunk: int 
     width = int(shape.episode.shape[0])
     if tail_worlds is None:
         tail_worlds = ()
-    elif isinstance(tail_worlds, (int, np.integer)):
-        tail_worlds = (tail_worlds,)
+    elif np.ndim(tail_worlds) == 0:
+        tail_worlds = (int(tail_worlds),)
     widths = sorted({int(w) for w in tail_worlds if 0 < int(w) < width}, reverse=True)
     tails = {}
     if widths:
@@ -337,7 +339,8 @@ def play_pool(runner: PoolRunner, rng: jax.Array, num_episodes: int, chunk: int 
         if finished >= num_episodes or (deadline is not None and time.perf_counter() >= deadline):
             break
         fits = [w for w in widths if num_episodes - finished <= w < width]
-        if fits and int(pool.next_episode) >= num_episodes:  # every episode started
+        # (fits implies every episode has started: until then a full pool of `width` plays)
+        if fits and int(pool.next_episode) >= num_episodes:
             width = min(fits)
             pool, advance = runner.shrink(pool, width), tails[width]
             moves.append((width, finished))
@@ -353,7 +356,8 @@ def play_pool(runner: PoolRunner, rng: jax.Array, num_episodes: int, chunk: int 
 
 
 def run_pool(runner: PoolRunner, rng: jax.Array, num_episodes: int, chunk: int = DEFAULT_CHUNK,
-             on_progress: Optional[Callable[[int], None]] = None, tail_worlds: Optional[int] = None):
+             on_progress: Optional[Callable[[int], None]] = None,
+             tail_worlds: Union[int, Sequence[int], None] = None):
     """play_pool's (success (E,) bool, length (E,) int, pointer (E,) int: state.info["subtask"]
     at the end) as numpy."""
     r = play_pool(runner, rng, num_episodes, chunk, on_progress, tail_worlds)
@@ -451,10 +455,11 @@ def evaluate(methods: Sequence[str], noises: Sequence[float], cases: Sequence[in
                             (lambda f, b=done_before: bar.update(b + f - bar.n)) if progress else None,
                             tail_worlds=DEFAULT_TAIL_WORLDS.get(backend), deadline=deadline)
             cells.update(group_cells(method, group, cases, episodes, run, time.perf_counter() - t0, seed))
-            moves = "".join(f", the last {total * len(group) - ended} on {w}" for w, ended in run.tail_moves)
+            moves = "".join(f", the last {total * len(group) - ended} on {w} worlds" for w, ended in run.tail_moves)
+            cut = "" if run.complete else f", cut by the deadline with {int((~run.ended).sum())} playing"
             bar.write(f"{METHOD_LABELS[method]}, {', '.join(map(str, group))} cm: {total * len(group)} episodes on "
                       f"{min(worlds, total * len(group))} worlds{moves}; compiled in {run.compile_s:.0f} s, "
-                      f"played in {run.wall_s:.0f} s", file=sys.stderr)
+                      f"played in {run.wall_s:.0f} s{cut}", file=sys.stderr)
         results.extend(cells[n, c] for n in noises for c in cases if (n, c) in cells)
     bar.close()
     return results

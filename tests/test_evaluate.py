@@ -222,6 +222,10 @@ def test_pool_results_do_not_depend_on_the_pool_size():
     once = evaluation.play_pool(wide, jax.random.PRNGKey(0), 3, chunk=10, tail_worlds=2)
     assert once.tail_moves == ((2, 1),)
     out.append((once.success, once.length, once.pointer))
+    # with two ended in the first 30 decisions, the move goes straight to the narrowest width
+    narrowest = evaluation.play_pool(wide, jax.random.PRNGKey(0), 3, chunk=30, tail_worlds=(2, 1))
+    assert narrowest.tail_moves == ((1, 2),)
+    out.append((narrowest.success, narrowest.length, narrowest.pointer))
     for other in out[1:]:
         for a, b in zip(out[0], other):
             np.testing.assert_array_equal(a, b)
