@@ -329,7 +329,8 @@ def merge_evaluations(paths: Sequence[str]) -> tuple[dict, list]:
                 raise ValueError(f"{path}: method {m}'s checkpoint {ckpt} differs from the other parts' {checkpoints[m]}")
         parts.extend(part.get("parts") or [dict(file=os.path.basename(path), command=part.get("command"),
                                                  wall_s=part.get("wall_s"), device=part.get("device"),
-                                                 deadline_s=part.get("deadline_s"))])
+                                                 deadline_s=part.get("deadline_s"), worlds=part.get("worlds"),
+                                                 tail_worlds=part.get("tail_worlds"))])
         for c in part_cells:
             key = (c.method, c.noise_cm, c.case)
             if key in seen:

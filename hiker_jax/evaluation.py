@@ -74,8 +74,7 @@ DEFAULT_WORLDS = {"accelerator": 8192, "cpu": 64}
 # 2,400-decision cap: about 4 minutes at 2,048 worlds on an H200, 100 ms a decision), and a
 # narrow batch steps faster. One width of 128 was not enough: case 2 at 1,000 episodes, four
 # levels on 4,000 worlds, left ~200 failures playing the whole pool to the cap (H200,
-# 2026-12-24, cut at 220 s; with these steps: 199 s); at 1,024 worlds a decision costs about
-# a third of 4,096's.
+# 2026-12-24, cut at 220 s; with these steps: 199 s).
 # C MuJoCo pays per playing world already (idle worlds cost nothing): no tail pool.
 DEFAULT_TAIL_WORLDS = {"mjx": (1024, 256), "mujoco": None}  # by LabEnv backend
 
@@ -200,8 +199,13 @@ def make_pool_runner(env, actor: Actor, resets, keys: jax.Array, case_index: jax
     the batch stays full until the last episodes; idle worlds are frozen. advance runs up
     to n decisions, or until every episode has ended. order: (E,) permutation, the order in
     which episodes start (default 0..E-1; see longest_first); results stay indexed by
-    episode. Each episode's result depends only on its key (and label), not on the pool
-    size or the order of play. shrink(pool, width) keeps the worlds still playing (they must
+    episode. Each episode starts from its key (and label) alone, and the scripted expert's
+    result depends on nothing else, not on the pool size or the order of play. A learned
+    method's does: its networks' float rounding changes with the batch width (XLA CPU
+    matmuls: ~1e-6 between widths 1, 3 and 64), and long contact-rich episodes amplify it
+    (HIKER, case 3 at 0.5 cm, 200 episodes on 64 against 50 worlds: 33 change outcome, 87.0
+    against 83.5 %). Its numbers repeat for the same width and device; across widths, its
+    rates compare. shrink(pool, width) keeps the worlds still playing (they must
     number at most `width`) and pads with idle ones: a narrower pool for the last episodes;
     advance compiles once more for its width."""
     num = int(keys.shape[0])
@@ -296,8 +300,8 @@ def play_pool(runner: PoolRunner, rng: jax.Array, num_episodes: int, chunk: int 
     on_progress(episodes ended) after every call. tail_worlds: a width or a sequence of
     widths; once every episode has started and at most W are still playing, they move to a
     pool of W worlds (runner.shrink), the narrowest W that holds them, and later to a
-    narrower one as more end. The results are the same (each episode depends only on its
-    key), the tail faster. The narrow programs compile in threads beside the wide one,
+    narrower one as more end. The expert's results are the same (a learned method's are
+    for the same widths: see make_pool_runner), the tail faster. The narrow programs compile in threads beside the wide one,
     before any episode plays: compiled while the wide pool played (as until 2026-12-19), it
     had not finished 250 s into an H200 run (probably as XLA's GPU compiler autotunes on the
     device, which the playing pool keeps busy), so the tail never moved.

@@ -112,6 +112,8 @@ def test_evaluate_writes_table_json_and_heatmap(planner_run, tmp_path, capsys):
     assert "Case 1" in printed and "HIKER" in printed and "Expert" in printed
     data = json.load(open(js))
     assert data["episodes"] == 2 and data["backend"] == "mujoco" and "evaluate.py" in data["command"]
+    # the pool's width, on which a learned method's episodes depend (float rounding); no tail on C MuJoCo
+    assert data["worlds"] == 64 and data["tail_worlds"] is None
     cells = {c["method"]: c for c in data["cells"]}
     assert set(cells) == {"hiker", "expert"}
     for c in cells.values():
@@ -199,9 +201,10 @@ def test_missing_checkpoint_names_the_path_and_the_command(tmp_path, capsys):
 
 
 def test_pool_results_do_not_depend_on_the_pool_size():
-    """A world that finishes takes the next episode; each episode's result depends only on
-    its key, so 1 world playing 3 episodes in turn (in any order) equals 3 worlds at once,
-    and moving the last episodes to a narrower pool changes nothing."""
+    """A world that finishes takes the next episode; a scripted expert's episode depends
+    only on its key, so 1 world playing 3 episodes in turn (in any order) equals 3 worlds at
+    once, and moving the last episodes to a narrower pool changes nothing. (A learned
+    method's episodes also depend on the batch width through float rounding.)"""
     from envs.lab import LabEnv
     from hiker_jax import evaluation
 
