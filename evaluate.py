@@ -209,7 +209,7 @@ def main(argv=None) -> int:
         backend=backend, robot=args.robot, device=f"{device.device_kind} ({device.platform})", wall_s=wall,
         checkpoints={m: os.path.abspath(h.source) for m, h in hierarchies.items()},
         # a learned method's episodes depend on the pool's width too (float rounding): kept
-        worlds=args.worlds or evaluation.DEFAULT_WORLDS["cpu" if not on_accel else "accelerator"],
+        worlds=args.worlds or evaluation.default_worlds(),
         tail_worlds=evaluation.DEFAULT_TAIL_WORLDS.get(backend),
         seeds="episode i of cell (case, noise) resets from split(fold_in(fold_in(PRNGKey(seed), case), "
         "round(1000 * noise)), episodes)[i], shared by all methods",

@@ -65,9 +65,14 @@ TRAIN_COMMANDS = {
               "python -m hiker_jax.policy_io --planner-run runs/roman_planner_seed0 --out {path}"),
 }
 DEFAULT_CHUNK = 100  # decisions per jitted call (10 s of simulated time)
-# Worlds stepped at once. MJX throughput grows with the batch (H200, results/h200-2026-12-12:
+# Worlds stepped at once. MJX throughput grows with batch (H200, results/h200-2026-12-12:
 # 19.4k env steps/s at 1,024 worlds, 28.8k at 4,096, 36.9k at 32,768); C MuJoCo: all cores.
 DEFAULT_WORLDS = {"accelerator": 8192, "cpu": 64}
+
+
+def default_worlds() -> int:
+    """DEFAULT_WORLDS of this device kind."""
+    return DEFAULT_WORLDS["cpu" if jax.default_backend() == "cpu" else "accelerator"]
 # Widths of the tail pools (see play_pool): once every episode has started and no more than
 # W are still playing, they move to a pool W wide (the narrowest that holds them). MJX pays
 # for every world of the batch at every step (an episode that fails runs to the
@@ -302,9 +307,8 @@ def play_pool(runner: PoolRunner, rng: jax.Array, num_episodes: int, chunk: int 
     pool of W worlds (runner.shrink), the narrowest W that holds them, and later to a
     narrower one as more end. The expert's results are the same (a learned method's are
     for the same widths: see make_pool_runner), the tail faster. The narrow programs compile in threads beside the wide one,
-    before any episode plays: compiled while the wide pool played (as until 2026-12-19), it
-    had not finished 250 s into an H200 run (probably as XLA's GPU compiler autotunes on the
-    device, which the playing pool keeps busy), so the tail never moved.
+    before any episode plays: compiled during play (until 2026-12-19), it was not done 250 s
+    into an H200 run (XLA's GPU autotuning, probably, on the busy device).
 
     deadline: a time.perf_counter() value; past it, play stops after the current call and
     the run comes back incomplete (PoolRun.complete False, the episodes not ended with
@@ -422,7 +426,7 @@ def evaluate(methods: Sequence[str], noises: Sequence[float], cases: Sequence[in
         if m in ("hiker", "roman") and m not in hierarchies:
             hierarchies[m] = load_method(m, (checkpoints or {}).get(m))
     if worlds is None:
-        worlds = DEFAULT_WORLDS["cpu" if jax.default_backend() == "cpu" else "accelerator"]
+        worlds = default_worlds()
     cases, noises = [int(c) for c in cases], [float(n) for n in noises]
     total = episodes * len(cases)
     results = []
