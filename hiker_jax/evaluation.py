@@ -76,12 +76,12 @@ def default_worlds() -> int:
 # Widths of the tail pools (see play_pool): once every episode has started and no more than
 # W are still playing, they move to a pool W wide (the narrowest that holds them). MJX pays
 # for every world of the batch at every step (an episode that fails runs to the
-# 2,400-decision cap: about 4 minutes at 2,048 worlds on an H200, 100 ms a decision), and a
+# 2,400-decision cap: ~4 minutes at 2,048 worlds on an H200, 100 ms a decision), and a
 # narrow batch steps faster. One width of 128 was not enough: case 2 at 1,000 episodes, four
 # levels on 4,000 worlds, left ~200 failures playing the whole pool to the cap (H200,
-# 2026-12-24, cut at 220 s; with these steps: 199 s).
+# 2026-12-24, cut at 220 s; with 1,024 and 256: 199 s). 2,048: cases 3-6 fail 1-2k of 4k.
 # C MuJoCo pays per playing world already (idle worlds cost nothing): no tail pool.
-DEFAULT_TAIL_WORLDS = {"mjx": (1024, 256), "mujoco": None}  # by LabEnv backend
+DEFAULT_TAIL_WORLDS = {"mjx": (2048, 1024, 256), "mujoco": None}  # by LabEnv backend
 
 
 @dataclasses.dataclass(frozen=True)
@@ -106,7 +106,7 @@ class CellResult:
     episodes: int
     successes: int
     mean_success_steps: Optional[float]  # decisions to success, over successful episodes
-    group_wall_s: float  # wall time of the group it ran in (see module docstring), compile included
+    group_wall_s: float  # wall time of its group (see module docstring), compile included
     seed: int
     # Where the failed episodes stopped: manipulation (1..7, as str) -> failed episodes whose
     # scene's progress pointer was at it when they ended (None in JSON from before this field).
@@ -284,7 +284,7 @@ class PoolRun:
     pointer: np.ndarray  # (E,) int32 state.info["subtask"] at the end
     compile_s: float  # compiling the pool's programs (the tail pools' beside the wide one's)
     wall_s: float  # playing, after compile_s
-    tail_from: Optional[int]  # episodes ended when the last ones first moved to a tail pool (None: never)
+    tail_from: Optional[int]  # episodes ended at the first move to a tail pool (None: never)
     # Stopped at play_pool's deadline before every episode ended: the episodes still playing
     # then have length 0 (ended is False) and `playing_age` their decisions so far.
     complete: bool = True
@@ -307,14 +307,14 @@ def play_pool(runner: PoolRunner, rng: jax.Array, num_episodes: int, chunk: int 
     pool of W worlds (runner.shrink), the narrowest W that holds them, and later to a
     narrower one as more end. The expert's results are the same (a learned method's are
     for the same widths: see make_pool_runner), the tail faster. The narrow programs compile in threads beside the wide one,
-    before any episode plays: compiled during play (until 2026-12-19), it was not done 250 s
-    into an H200 run (XLA's GPU autotuning, probably, on the busy device).
+    before any episode plays: compiled during play (to 2026-12-19), it was not done 250 s
+    into an H200 run (XLA GPU autotuning, probably, on the busy device).
 
     deadline: a time.perf_counter() value; past it, play stops after the current call and
     the run comes back incomplete (PoolRun.complete False, the episodes not ended with
     length 0 and their decisions so far in playing_age), so that a caller under a wall-clock
     limit keeps what ended: an H200 run of 7,000 expert episodes was killed with 6,992 ended
-    and nothing written (2026-12-20), its last episodes failures running to the cap."""
+    and nothing written (2026-12-20), its last failures running to the cap."""
     n = jnp.int32(chunk)
     t0 = time.perf_counter()
     start = runner.start.lower(rng)
