@@ -16,7 +16,8 @@
 # (NOISE="0.5 2.0" EPISODES=100 ... fig6.sh hiker) played both in 271-280 s on an H200 (2026-12-24).
 # At 1,000 episodes on an H200 (2026-12-24), one process per method: CASES=7 with two levels
 # 250-290 s; since the pool shrinks in steps (hiker_jax.evaluation.DEFAULT_TAIL_WORLDS),
-# CASES=2 with four levels 161-199 s, CASES=1 74-132 s. Cases 3-6 at 1,000 are not yet run.
+# CASES=2 with four levels 161-199 s, CASES=1 74-132 s; on an H100, tails from 2,048: HIKER's
+# CASES=3 290 s (compile 99), ROMAN's cut at 285 s with 1,766 of 4,000 playing. Cases 4-6: not run.
 set -uo pipefail
 out="${OUT:-out}"; mkdir -p "$out"
 source "$(dirname "$0")/../bench/gpu_setup.sh"

@@ -205,12 +205,12 @@ def make_pool_runner(env, actor: Actor, resets, keys: jax.Array, case_index: jax
     to n decisions, or until every episode has ended. order: (E,) permutation, the order in
     which episodes start (default 0..E-1; see longest_first); results stay indexed by
     episode. Each episode starts from its key (and label) alone, and the scripted expert's
-    result depends on nothing else, not on the pool size or the order of play. A learned
+    result depends on nothing else, not on pool size or order of play. A learned
     method's does: its networks' float rounding changes with the batch width (XLA CPU
     matmuls: ~1e-6 between widths 1, 3 and 64), and long contact-rich episodes amplify it
-    (HIKER, case 3 at 0.5 cm, 200 episodes on 64 against 50 worlds: 33 change outcome, 87.0
-    against 83.5 %). Its numbers repeat for the same width and device; across widths, its
-    rates compare. shrink(pool, width) keeps the worlds still playing (they must
+    (HIKER, case 3 at 0.5 cm, 200 episodes on 64 vs 50 worlds: 33 change outcome, 87.0
+    vs 83.5 %). Its numbers repeat for the same width on the CPU (not on a GPU); across
+    widths, its rates compare. shrink(pool, width) keeps the worlds still playing (they must
     number at most `width`) and pads with idle ones: a narrower pool for the last episodes;
     advance compiles once more for its width."""
     num = int(keys.shape[0])
