@@ -16,10 +16,8 @@ is every case of one noise level (one program per noise level), because the scri
 expert's noise-aware tolerances are constants of its policy (experts.py reads
 env.noise_cm). A level given as data gives bit-identical noise to the same level given to
 LabEnv's constructor; a case given as data builds LabEnv(case=c)'s start scene up to
-float32 rounding (envs/lab/env.py), so episodes match the former per-case programs'
-statistically, not bit for bit; every method meets the episodes of the same keys (the
-same start scenes up to that rounding: XLA may fuse a reset differently in two methods'
-programs, as it could before). The Python side
+float32 rounding (envs/lab/env.py; XLA may fuse a reset differently in two methods'
+programs), so every method meets the same start scenes up to that rounding. The Python side
 calls the program in chunks of `chunk` decisions only to move the progress bar.
 
 Methods: "hiker" (planner + 2 DyKAN skills), "roman" (planner + 7 MLP skills), both
@@ -116,6 +114,7 @@ class CellResult:
     # successes and success_rate (a lower bound; success_rate_at_most counts them as
     # successes), left out of stopped_at and manipulations_done. 0 for a finished cell.
     unfinished: int = 0
+    unfinished_age: Optional[int] = None  # decisions the youngest of them had played
 
     @property
     def needs(self) -> tuple:
@@ -307,14 +306,12 @@ def play_pool(runner: PoolRunner, rng: jax.Array, num_episodes: int, chunk: int 
     pool of W worlds (runner.shrink), the narrowest W that holds them, and later to a
     narrower one as more end. The expert's results are the same (a learned method's are
     for the same widths: see make_pool_runner), the tail faster. The narrow programs compile in threads beside the wide one,
-    before any episode plays: compiled during play (to 2026-12-19), it was not done 250 s
-    into an H200 run (XLA GPU autotuning, probably, on the busy device).
+    before play (compiled during play, one was not done 250 s into an H200 run).
 
     deadline: a time.perf_counter() value; past it, play stops after the current call and
     the run comes back incomplete (PoolRun.complete False, the episodes not ended with
     length 0 and their decisions so far in playing_age), so that a caller under a wall-clock
-    limit keeps what ended: an H200 run of 7,000 expert episodes was killed with 6,992 ended
-    and nothing written (2026-12-20), its last failures running to the cap."""
+    limit keeps what ended (an H200 run killed with 6,992 of 7,000 ended wrote nothing)."""
     n = jnp.int32(chunk)
     t0 = time.perf_counter()
     start = runner.start.lower(rng)
@@ -414,8 +411,7 @@ def evaluate(methods: Sequence[str], noises: Sequence[float], cases: Sequence[in
     robot: LabEnv's robot, "hand" or "panda" (the same hand on a Franka arm).
     deadline: a time.perf_counter() value. The group playing when it passes stops after
     its current call (play_pool), its cells keeping what ended (CellResult.unfinished);
-    groups not started by then are left out of the result, so a run under a wall-clock
-    limit returns what it played instead of nothing."""
+    groups not started by then are left out."""
     from tqdm.auto import tqdm
 
     from envs.lab import LabEnv
@@ -486,8 +482,10 @@ def group_cells(method: str, group: Sequence[float], cases: Sequence[int], episo
             ok, steps = run.success[part] & over, run.length[part]
             mean_steps = float(steps[ok].mean()) if ok.any() else None
             stopped, done = progress_of(case, ok[over], run.pointer[part][over]) if over.any() else ({}, None)
+            age = run.playing_age[part][~over] if run.playing_age is not None else []
             cells[noise, case] = CellResult(method, noise, case, int(episodes), int(ok.sum()), mean_steps,
-                                            wall_s, seed, stopped, done, unfinished=int(episodes - over.sum()))
+                                            wall_s, seed, stopped, done, unfinished=int(episodes - over.sum()),
+                                            unfinished_age=int(min(age)) if len(age) else None)
     return cells
 
 
@@ -542,8 +540,9 @@ def format_table(cells: Sequence[CellResult]) -> str:
                 row.append(f"{'>=' if cut else '':>2s}{v:5.1f}" if np.isfinite(v) else f"{'-':>7s}")
             lines.append(f"{METHOD_LABELS[m]:8s} {str(n) + ' cm':>8s} " + " ".join(row))
     for (m, n, c), cell in unfinished.items():
+        age = "" if cell.unfinished_age is None else f" (each {cell.unfinished_age}+ decisions in)"
         lines.append(f">= {METHOD_LABELS[m]}, {n} cm, case {c}: {cell.unfinished} of {cell.episodes} episodes still "
-                     f"playing at the deadline, counted as failures ({cell.success_rate:.1f}-"
+                     f"playing at the deadline{age}, counted as failures ({cell.success_rate:.1f}-"
                      f"{cell.success_rate_at_most:.1f} %)")
     return "\n".join(lines)
 

@@ -251,11 +251,14 @@ def test_pool_results_do_not_depend_on_the_pool_size():
     assert cell.stopped_at == {"7": 0} and cell.manipulations_done == 1.0  # over the ended episodes
     table = evaluation.format_table([cell])
     assert f">={cell.success_rate:5.1f}" in table and f"{int((~done).sum())} of 3 episodes still playing" in table
+    # with how far the youngest of them had come (a bound on when they could still succeed)
+    assert cell.unfinished_age == first and f"(each {first}+ decisions in)" in table
     # the manipulations-done table marks the cut cell too
     assert "1.0/1*" in evaluation.format_progress([cell])
     assert "*" not in evaluation.format_progress([dataclasses.replace(cell, unfinished=0)])
     (whole,) = evaluation.group_cells("expert", [2.0], [1], 3, tail, 1.0, 0).values()
-    assert (whole.successes, whole.unfinished) == (3, 0) and ">=" not in evaluation.format_table([whole])
+    assert (whole.successes, whole.unfinished, whole.unfinished_age) == (3, 0, None)
+    assert ">=" not in evaluation.format_table([whole])
 
 
 def test_longest_first_plays_the_longest_labels_first():
