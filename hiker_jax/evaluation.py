@@ -485,7 +485,7 @@ def group_cells(method: str, group: Sequence[float], cases: Sequence[int], episo
             age = run.playing_age[part][~over] if run.playing_age is not None else []
             cells[noise, case] = CellResult(method, noise, case, int(episodes), int(ok.sum()), mean_steps,
                                             wall_s, seed, stopped, done, unfinished=int(episodes - over.sum()),
-                                            unfinished_age=int(min(age)) if len(age) else None)
+                                            unfinished_age=int(np.min(age)) if len(age) else None)
     return cells
 
 
