@@ -71,10 +71,12 @@ DEFAULT_WORLDS = {"accelerator": 8192, "cpu": 64}
 def default_worlds() -> int:
     """DEFAULT_WORLDS of this device kind."""
     return DEFAULT_WORLDS["cpu" if jax.default_backend() == "cpu" else "accelerator"]
+
+
 # Widths of the tail pools (see play_pool): once every episode has started and no more than
 # W are still playing, they move to a pool W wide (the narrowest that holds them). MJX pays
 # for every world of the batch at every step (an episode that fails runs to the
-# 2,400-decision cap: ~4 minutes at 2,048 worlds on an H200, 100 ms a decision), and a
+# 2,400-decision cap: ~4 min at 2,048 worlds on an H200, 100 ms a decision), and a
 # narrow batch steps faster. One width of 128 was not enough: case 2 at 1,000 episodes, four
 # levels on 4,000 worlds, left ~200 failures playing the whole pool to the cap (H200,
 # 2026-12-24, cut at 220 s; with 1,024 and 256: 199 s). 2,048: cases 3-6 fail 1-2k of 4k.
@@ -281,14 +283,18 @@ class PoolRun:
     success: np.ndarray  # (E,) bool
     length: np.ndarray  # (E,) int32 decisions until the episode ended
     pointer: np.ndarray  # (E,) int32 state.info["subtask"] at the end
-    compile_s: float  # compiling the pool's programs (the tail pools' beside the wide one's)
+    compile_s: float  # compiling the pool's programs (the tail pools' too)
     wall_s: float  # playing, after compile_s
-    tail_from: Optional[int]  # episodes ended at the first move to a tail pool (None: never)
-    # Stopped at play_pool's deadline before every episode ended: the episodes still playing
-    # then have length 0 (ended is False) and `playing_age` their decisions so far.
+    # Stopped at play_pool's deadline before every episode ended: those still playing then
+    # have length 0 (ended is False), their decisions so far in `playing_age`.
     complete: bool = True
     playing_age: Optional[np.ndarray] = None  # (E,) int32, 0 for episodes not playing at the stop
     tail_moves: tuple = ()  # ((width, episodes ended then), ...): each move to a narrower pool
+
+    @property
+    def tail_from(self) -> Optional[int]:
+        """Episodes ended at the first tail move (None: never)."""
+        return self.tail_moves[0][1] if self.tail_moves else None
 
     @property
     def ended(self) -> np.ndarray:
@@ -304,9 +310,9 @@ def play_pool(runner: PoolRunner, rng: jax.Array, num_episodes: int, chunk: int 
     on_progress(episodes ended) after every call. tail_worlds: a width or a sequence of
     widths; once every episode has started and at most W are still playing, they move to a
     pool of W worlds (runner.shrink), the narrowest W that holds them, and later to a
-    narrower one as more end. The expert's results are the same (a learned method's are
-    for the same widths: see make_pool_runner), the tail faster. The narrow programs compile in threads beside the wide one,
-    before play (compiled during play, one was not done 250 s into an H200 run).
+    narrower one as more end: the expert's results the same (a learned method's: see
+    make_pool_runner), the tail faster. The narrow programs compile in threads beside the
+    wide one before play (compiled during play, one was not done 250 s into an H200 run).
 
     deadline: a time.perf_counter() value; past it, play stops after the current call and
     the run comes back incomplete (PoolRun.complete False, the episodes not ended with
@@ -356,7 +362,7 @@ def play_pool(runner: PoolRunner, rng: jax.Array, num_episodes: int, chunk: int 
         playing_age = np.zeros(pool.success.shape[0], np.int32)  # (E,) of the runner
         playing_age[episode[episode >= 0]] = age[episode >= 0]
     return PoolRun(np.asarray(pool.success), np.asarray(pool.length), np.asarray(pool.pointer),
-                   compile_s, wall_s, moves[0][1] if moves else None, complete=complete,
+                   compile_s, wall_s, complete=complete,
                    playing_age=playing_age, tail_moves=tuple(moves))
 
 
