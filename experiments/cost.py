@@ -2,13 +2,11 @@
 320 M env steps per skill, 240 M for the planner, on 24 to 32 Unity copies).
 
 Reads each run directory's config.json, metrics.csv (last env_steps, steps/s) and, when
-there, train.log (bash `time`'s "real" lines, summed over a resumed run's invocations: the
-wall time including compilation), and
-prints one row per run. A card name is taken from --card (the run directories do not
-record it). A run trained in stages by `bench/gpu_skill2_timed.sh` (a directory with
-seconds.txt and stage1/, stage2/, ..., each with its config.json) is one row: the stages'
-env steps summed, the wall time the sum of seconds.txt (every training process,
-compilation included), the rate the last stage's.
+there, train.log (bash `time`'s "real" lines summed over a resumed run's invocations: wall
+time with compilation); one row per run, the card's name from --card. A run trained in
+stages by `bench/gpu_skill2_timed.sh` (seconds.txt and stage1/, stage2/, ... with their
+config.json) is one row: env steps summed, wall time the sum of seconds.txt (every
+training process, compilation included), the last stage's rate.
 
     python experiments/cost.py results/h100-2026-12-12/skill1 results/h100-2026-12-12/skill2 --card "H100 80GB"
 """

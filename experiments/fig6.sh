@@ -17,7 +17,8 @@
 # At 1,000 episodes on an H200 (2026-12-24), one process per method: CASES=7 with two levels
 # 250-290 s; since the pool shrinks in steps (hiker_jax.evaluation.DEFAULT_TAIL_WORLDS),
 # CASES=2 with four levels 161-199 s, CASES=1 74-132 s; on an H100, tails from 2,048: HIKER's
-# CASES=3 290 s (compile 99), ROMAN's cut at 285 s with 1,766 of 4,000 playing. Cases 4-6: not run.
+# CASES=3 290 s (compile 99), ROMAN's 354 s; CASES=4 HIKER 359 s, ROMAN 442 s (its ~2,400
+# failures keep all 4,000 worlds to the cap); CASES=5 NOISE="0.5 2.0" HIKER 279 s. Case 6: not run.
 set -uo pipefail
 out="${OUT:-out}"; mkdir -p "$out"
 source "$(dirname "$0")/../bench/gpu_setup.sh"

@@ -1,8 +1,8 @@
 """Rollouts over a batched Brax env with fresh automatic resets, inside lax.scan.
 
-Brax's AutoResetWrapper restarts a finished world from its first reset; the lab
-draws a subtask and scene per episode: `step_with_fresh_reset` resets it with a fresh
-key; the transition keeps the finished step's reward, done, metrics, truncation.
+Brax's AutoResetWrapper restarts a finished world from its first reset; the lab draws
+a subtask and scene per episode, so `step_with_fresh_reset` resets with a fresh key
+(the transition keeps the finished step's reward, done, metrics, truncation).
 """
 from __future__ import annotations
 
@@ -10,24 +10,24 @@ from typing import Callable
 
 import jax
 import jax.numpy as jnp
-from hiker_jax import _quiet_mjx  # noqa: F401  (before brax, which imports mujoco.mjx)
+from hiker_jax import _quiet_mjx  # noqa: F401  (before brax imports mujoco.mjx)
 from brax.envs.base import Env, State
 from flax import struct
 
 
 @struct.dataclass
 class Transition:
-    """One rollout, time-major: every field (T, B, ...)."""
+    """One rollout, time-major: fields (T, B, ...)."""
 
-    obs: jax.Array  # (T, B, D) s_t, where it acted
-    action: jax.Array  # (T, B, A) sampled (unclipped) action
+    obs: jax.Array  # (T, B, D) s_t it acted on
+    action: jax.Array  # (T, B, A) sampled, unclipped
     log_prob: jax.Array  # (T, B) log pi_old(a_t | s_t)
-    reward: jax.Array  # (T, B) extrinsic reward r_e of s_t -> s_{t+1}
-    termination: jax.Array  # (T, B) the episode ended in a terminal state
+    reward: jax.Array  # (T, B) extrinsic r_e of s_t -> s_{t+1}
+    termination: jax.Array  # (T, B) ended in a terminal state
     truncation: jax.Array  # (T, B) cut by the time limit
-    subtask: jax.Array  # (T, B) int32 the episode's subtask (1..7)
-    success: jax.Array  # (T, B) the step's success metric
-    episode_return: jax.Array  # (T, B) the ended episode's return r_e if done, else 0
+    subtask: jax.Array  # (T, B) int32 subtask (1..7)
+    success: jax.Array  # (T, B) success metric
+    episode_return: jax.Array  # (T, B) ended episode's return r_e, else 0
 
 
 def _where_done(done: jax.Array, fresh, stale):
@@ -39,7 +39,7 @@ def _where_done(done: jax.Array, fresh, stale):
 
 
 def step_with_fresh_reset(env: Env, state: State, action: jax.Array, rng: jax.Array) -> State:
-    """Step a batched env (B worlds); reset the finished ones with new keys."""
+    """Step a batched env (B worlds); reset finished ones with new keys."""
     next_state = env.step(state, action)
     done = next_state.done.astype(bool)
 
@@ -72,8 +72,8 @@ def rollout(
 ) -> tuple[State, jax.Array, Transition]:
     """Run `unroll_length` steps of all worlds. policy(obs (B, D), rng) -> (action (B, A),
     log_prob (B,)); the env gets the action clipped to [action_low, action_high], the
-    transition stores it unclipped (what log_prob scores). episode_return: (B,) running
-    extrinsic return of each world's episode. Returns (state, episode_return, Transition)."""
+    transition stores it unclipped (as log_prob scores it). episode_return: (B,) each
+    world's running extrinsic return. Returns (state, episode_return, Transition)."""
 
     def one_step(carry, step_rng):
         state, running_return = carry
