@@ -1,13 +1,13 @@
 #!/usr/bin/env bash
-# One GPU call: HIKER's two skill models side by side (2,048 worlds each), their actors
-# exported, curves, logs and policies packed into $OUT/skills.tar.gz. runs/export/skillK:
-# the kept checkpoint of best windowed training success; skillK_last: the last one.
-#   bash bench/gpu_skills.sh MINUTES [extra --set overrides...]
-#   FINETUNE=M2 bash bench/gpu_skills.sh ...   then a second stage of M2 minutes from each
-#     last export (the CPU skill-2 fine-tune's recipe: fresh critics, actor rate 1e-4, BC
-#     restarted), every 10th iteration kept and exported to runs/export/skillK_ft/ITER
+# One GPU call: HIKER's skill models side by side (2,048 worlds), their actors
+# exported, curves, logs and policies in $OUT/skills.tar.gz. runs/export/skillK:
+# the checkpoint of best windowed training success; skillK_last: the last.
+#   bash bench/gpu_skills.sh MINUTES [--set overrides...]
+#   FINETUNE=M2 bash bench/gpu_skills.sh ...   then M2 minutes more from each last export
+#     (CPU skill-2 fine-tune: fresh critics, actor rate 1e-4, BC restarted), every
+#     10th iteration exported to runs/export/skillK_ft/ITER
 #   bash bench/gpu_skills.sh resume MINUTES   a later call, same warm machine: the runs
-#     (the _ft ones if there) go on (--resume)
+#     (_ft ones if there) go on (--resume)
 set -uo pipefail
 out="${OUT:-out}"; mkdir -p "$out"
 mode=train
@@ -15,7 +15,7 @@ if [ "${1:-}" = resume ]; then mode=resume; shift; fi
 minutes="${1:-6}"; shift || true
 source "$(dirname "$0")/gpu_setup.sh"
 export XLA_PYTHON_CLIENT_MEM_FRACTION=0.42
-chains="${CHAINS:-1 2}"  # CHAINS=2: skill model 2 alone
+chains="${CHAINS:-1 2}"  # CHAINS=2: skill 2 alone
 common="num_envs=2048 bc_strength=1.0 bc_steps=4000000 checkpoint_every_iterations=5 keep_checkpoints=20 log_every_iterations=5 total_env_steps=100000000"
 train() {  # STAGE [overrides]: each chain's run, side by side
   local stage=$1; shift
@@ -31,18 +31,18 @@ train() {  # STAGE [overrides]: each chain's run, side by side
   done; wait
   for k in $chains; do grep -v -i warp "$out/train_skill${k}_$stage.log" | grep -v '^  "' | tail -6; done
 }
-export_first() {  # stage 1's best and last checkpoints of chain K
+export_first() {  # chain K's stage-1 best and last checkpoints
   rm -rf runs/export/skill$1 runs/export/skill$1_last
   python3 -m hiker_jax.policy_io --run runs/skill$1 --out runs/export/skill$1 --checkpoint best > /tmp/export$1.log 2>&1 \
     || python3 -m hiker_jax.policy_io --run runs/skill$1 --out runs/export/skill$1 >> /tmp/export$1.log 2>&1
   grep -v -i warp /tmp/export$1.log
   python3 -m hiker_jax.policy_io --run runs/skill$1 --out runs/export/skill$1_last 2>&1 | grep -v -i warp; }
-export_all() {  # RUN OUT: every kept checkpoint of RUN to OUT/ITER, in one process
+export_all() {  # RUN OUT: each kept checkpoint of RUN to OUT/ITER, one process
   python3 -c "import sys; from hiker_jax import policy_io as p
 for i in p.checkpoint_iterations(sys.argv[1]): p.export_policy(p.load_policy(sys.argv[1], checkpoint=i), f'{sys.argv[2]}/{i}')" "$@" 2>&1 | grep -v -i warp; }
 if [ $mode = resume ]; then train resume; for k in $chains; do [ -d runs/skill${k}_ft ] || export_first $k; done
 else
-  mkdir -p runs/demos  # the expert's 200 successful episodes per manipulation, 0.5 cm
+  mkdir -p runs/demos  # the expert's 200 successes per manipulation, 0.5 cm
   for k in $chains; do sub=$([ $k = 1 ] && echo 1 3 5 7 || echo 2 4 6)
     [ -f runs/demos/chain${k}_200.npz ] || python3 -m envs.lab.demos --subtasks $sub --episodes 200 --noise 0.5 --seed $k --out runs/demos/chain${k}_200.npz 2>&1 | grep -v -i warp &
   done

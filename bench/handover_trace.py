@@ -1,8 +1,8 @@
 """Diagnostic: how a HIKER hierarchy fails case 7 (planner mean): per failed episode
-where it stopped, the weights executed there, button, vial, rack and grip; then stops
-per manipulation and when the vial left the rack.
+where it stopped, the weights executed there, button, vial, rack, grip and how far the
+hand went; then stops per manipulation and when the vial left the rack.
 
-    python bench/handover_trace.py --noise 2.0 --episodes 400 [--backend mjx]
+    python bench/handover_trace.py --noise 2.0 --episodes 400 [--backend mjx] [--case 1] [--evaluate-scenes]
 """
 import argparse
 import os
@@ -22,19 +22,23 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--checkpoint", default=None, help="default: the shipped HIKER")
     p.add_argument("--noise", type=float, default=0.5)
+    p.add_argument("--case", type=int, default=7)
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--backend", choices=("mujoco", "mjx"), default="mujoco")
+    p.add_argument("--evaluate-scenes", action="store_true", help="evaluate.py's scenes of the cell, not our own")
     a = p.parse_args(argv)
     h = evaluation.load_method("hiker", a.checkpoint)
-    lab = hierarchy.make_long_horizon_env((7,), noise_cm=a.noise, backend=a.backend)
+    lab = hierarchy.make_long_horizon_env((a.case,), noise_cm=a.noise, backend=a.backend)
     env = hierarchy.MixedSkillEnv(lab, h.skills, h.mixing)
     predicates = jax.vmap(lambda s: tasks.predicates(lab.scene, lab.thresholds, tasks.facts(
         lab.scene, lab.thresholds, s.pipeline_state.physics.view)))
 
+    grip = jax.vmap(lambda s: tasks.facts(lab.scene, lab.thresholds, s.pipeline_state.physics.view).grip)
+
     def run(keys):
         def body(c, _):
-            st, done, success, at, weights, lost_at = c
+            st, done, success, at, weights, lost_at, far = c
             out = h.planner.mean(st.obs)
             nxt = jax.vmap(env.step)(st, out)
             live = ~done
@@ -44,25 +48,27 @@ def main(argv=None) -> int:
             # the pointer when the vial first left the rack past Pick & Insert
             lost = live & (st.info["subtask"] >= 6) & ~predicates(st)["vial_in_rack"] & (lost_at == 0)
             return (st, done | (nxt.done > 0), success | (live & (nxt.metrics["success"] > 0)), at + here,
-                    weights + here[..., None] * w[:, None], jnp.where(lost, st.info["subtask"], lost_at)), None
+                    weights + here[..., None] * w[:, None], jnp.where(lost, st.info["subtask"], lost_at),
+                    jnp.maximum(far, jnp.linalg.norm(grip(st) - st.pipeline_state.episode.start, axis=-1))), None
         n = keys.shape[0]
         c0 = (jax.vmap(env.reset)(keys), jnp.zeros(n, bool), jnp.zeros(n, bool), jnp.zeros((n, 7)), jnp.zeros((n, 7, 2)),
-              jnp.zeros(n, jnp.int32))
-        (st, _, success, at, weights, lost_at), _ = jax.lax.scan(body, c0, None, length=lab.max_steps)
+              jnp.zeros(n, jnp.int32), jnp.zeros(n))
+        (st, _, success, at, weights, lost_at, far), _ = jax.lax.scan(body, c0, None, length=lab.max_steps)
         pr = predicates(st)
-        grip = jax.vmap(lambda s: tasks.facts(lab.scene, lab.thresholds, s.pipeline_state.physics.view).grip)(st)
-        home = jnp.linalg.norm(grip - st.pipeline_state.episode.start, axis=-1)
+        home = jnp.linalg.norm(grip(st) - st.pipeline_state.episode.start, axis=-1)
         return (success, st.info["subtask"], at, weights, st.pipeline_state.episode.activated > 0, pr["vial_in_rack"],
-                pr["push_remaining"], home, lost_at)
+                pr["push_remaining"], home, lost_at, far)
 
-    keys = jax.random.split(jax.random.PRNGKey(a.seed), a.episodes)
-    success, stop, at, weights, pressed, vial, remaining, home, lost_at = jax.device_get(jax.jit(run)(keys))
+    keys = (evaluation.episode_keys(a.seed, [a.case], a.noise, a.episodes)[0] if a.evaluate_scenes
+            else jax.random.split(jax.random.PRNGKey(a.seed), a.episodes))
+    success, stop, at, weights, pressed, vial, remaining, home, lost_at, far = jax.device_get(jax.jit(run)(keys))
     print(f"{a.episodes} episodes ({a.backend}, {a.noise} cm), success {100 * success.mean():.1f} %")
     for i in np.flatnonzero(~success):
         m = stop[i] - 1
         print(f"episode {i}: at {stop[i]} for {at[i, m]:.0f} steps, weights {np.round(weights[i, m] / max(at[i, m], 1), 2)}"
-              f", pressed {pressed[i]}, vial in rack {vial[i]}, push left {remaining[i]:.3f}, grip {home[i]:.2f} m from home")
-    print("stops at 1..7:", [int(np.sum(~success & (stop == k))) for k in range(1, 8)])
+              f", pressed {pressed[i]}, vial in rack {vial[i]}, push left {remaining[i]:.3f}, grip {home[i]:.2f} m from home (at most {far[i]:.2f})")
+    print("stops at 1..7:", [int(np.sum(~success & (stop == k))) for k in range(1, 8)], "; hand went > 1 / 3 m from"
+          f" home in {np.sum(~success & (far > 1))} / {np.sum(~success & (far > 3))} failures, {np.sum(success & (far > 1))} successes")
     b = ~success & (stop == 7)
     print(f"of the {b.sum()} stopped at Press Button: pressed, vial out of the rack {np.sum(b & pressed & ~vial)}")
     for name, g in (("successes", success), ("stopped at Press Button", b)):
