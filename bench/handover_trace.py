@@ -31,10 +31,9 @@ def main(argv=None) -> int:
     h = evaluation.load_method("hiker", a.checkpoint)
     lab = hierarchy.make_long_horizon_env((a.case,), noise_cm=a.noise, backend=a.backend)
     env = hierarchy.MixedSkillEnv(lab, h.skills, h.mixing)
-    predicates = jax.vmap(lambda s: tasks.predicates(lab.scene, lab.thresholds, tasks.facts(
-        lab.scene, lab.thresholds, s.pipeline_state.physics.view)))
-
-    grip = jax.vmap(lambda s: tasks.facts(lab.scene, lab.thresholds, s.pipeline_state.physics.view).grip)
+    facts = jax.vmap(lambda s: tasks.facts(lab.scene, lab.thresholds, s.pipeline_state.physics.view))
+    predicates = jax.vmap(lambda f: tasks.predicates(lab.scene, lab.thresholds, f))
+    from_home = lambda st, f: jnp.linalg.norm(f.grip - st.pipeline_state.episode.start, axis=-1)  # noqa: E731
 
     def run(keys):
         def body(c, _):
@@ -45,17 +44,18 @@ def main(argv=None) -> int:
             st = evaluation.where_worlds(done, st, nxt)
             here = live[:, None] & jax.nn.one_hot(st.info["subtask"] - 1, 7, dtype=bool)
             w = hierarchy.executed_weights(h.mixing, out)
+            f = facts(st)
             # the pointer when the vial first left the rack past Pick & Insert
-            lost = live & (st.info["subtask"] >= 6) & ~predicates(st)["vial_in_rack"] & (lost_at == 0)
+            lost = live & (st.info["subtask"] >= 6) & ~predicates(f)["vial_in_rack"] & (lost_at == 0)
             return (st, done | (nxt.done > 0), success | (live & (nxt.metrics["success"] > 0)), at + here,
                     weights + here[..., None] * w[:, None], jnp.where(lost, st.info["subtask"], lost_at),
-                    jnp.maximum(far, jnp.linalg.norm(grip(st) - st.pipeline_state.episode.start, axis=-1))), None
+                    jnp.maximum(far, from_home(st, f))), None
         n = keys.shape[0]
         c0 = (jax.vmap(env.reset)(keys), jnp.zeros(n, bool), jnp.zeros(n, bool), jnp.zeros((n, 7)), jnp.zeros((n, 7, 2)),
               jnp.zeros(n, jnp.int32), jnp.zeros(n))
         (st, _, success, at, weights, lost_at, far), _ = jax.lax.scan(body, c0, None, length=lab.max_steps)
-        pr = predicates(st)
-        home = jnp.linalg.norm(grip(st) - st.pipeline_state.episode.start, axis=-1)
+        f = facts(st)
+        pr, home = predicates(f), from_home(st, f)
         return (success, st.info["subtask"], at, weights, st.pipeline_state.episode.activated > 0, pr["vial_in_rack"],
                 pr["push_remaining"], home, lost_at, far)
 
