@@ -4,6 +4,8 @@
 # no autotuning choice left to timing), each pair's cells compared (success counts, mean
 # lengths, where failures stopped; timings left out). CPU runs repeat (tests/test_evaluate).
 #   bash bench/gpu_determinism.sh [METHOD] [CASE] [NOISE] [EPISODES]   (default hiker 3 2.0 300)
+# MODES="deterministic" runs one pair only: a pair of the defaults took 358 s (H200, 2026-12-25,
+# compile 73 s, play 273 s: HIKER's failures run to the cap), so both pairs need two calls.
 set -uo pipefail
 out="${OUT:-out}"; mkdir -p "$out"
 source "$(dirname "$0")/gpu_setup.sh"
@@ -13,7 +15,7 @@ one() {  # NAME: one evaluate.py run, its JSON and log in $out
   ( time python3 evaluate.py --method $method --cases $case --noise $noise --episodes $episodes \
       --json "$out/$1.json" --no-progress ) > "$out/$1.log" 2>&1
 }
-for mode in default deterministic; do
+for mode in ${MODES:-default deterministic}; do
   [ $mode = deterministic ] && export XLA_FLAGS="${XLA_FLAGS:-} --xla_gpu_deterministic_ops=true"
   one ${mode}_a & one ${mode}_b & wait
   grep -h "compiled in\|^real" "$out/${mode}_a.log" "$out/${mode}_b.log"

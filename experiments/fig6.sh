@@ -19,6 +19,7 @@
 # CASES=2 with four levels 161-199 s, CASES=1 74-132 s; on an H100, tails from 2,048: HIKER's
 # CASES=3 290 s (compile 99), ROMAN's 354 s; CASES=4 HIKER 359 s, ROMAN 442 s (its ~2,400
 # failures keep all 4,000 worlds to the cap); CASES=5 two levels HIKER 262-279 s, four ROMAN 420; CASES=6 HIKER 364, ROMAN 428.
+# The expert (one program per level, all cases), NOISE="0.5 1.0" and "1.5 2.0": 518 / 496 s (H200).
 set -uo pipefail
 out="${OUT:-out}"; mkdir -p "$out"
 source "$(dirname "$0")/../bench/gpu_setup.sh"

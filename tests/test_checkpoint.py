@@ -23,10 +23,8 @@ def setup():
     return env, demos, config, agent
 
 
-def _leaves(state):
-    return jax.tree.leaves(jax.device_get((state.params, state.net_state, state.opt_state,
-                                           state.bc_opt_state, state.disc_params, state.obs_stats,
-                                           state.env_state, state.episode_return, state.rng)))
+def _leaves(state):  # every array of the training state
+    return jax.tree.leaves(jax.device_get(state))
 
 
 def test_resume_reproduces_uninterrupted_run(setup, tmp_path):
@@ -40,12 +38,12 @@ def test_resume_reproduces_uninterrupted_run(setup, tmp_path):
     assert int(resumed.state.iteration) == 4 and int(resumed.state.env_steps) == 4 * 8 * 4
     for a, b in zip(_leaves(whole.state), _leaves(resumed.state), strict=True):
         np.testing.assert_array_equal(a, b)
-    # the logged numbers of iterations 3 and 4 match too (all but the wall-clock rate)
+    # iterations 3 and 4 log the same numbers (all but the wall-clock rate)
     def numbers(row):  # NaN (no episode ended) compared as None
         return {k: (None if v != v else v) for k, v in row.items() if k != "steps_per_second"}
 
     assert [numbers(r) for r in whole.history[2:]] == [numbers(r) for r in resumed.history]
-    # one CSV for the whole run: header + 2 rows + 2 rows after resume
+    # one CSV: header + 2 rows + 2 after resume
     with open(tmp_path / "part" / "metrics.csv") as f:
         assert len(f.read().strip().splitlines()) == 1 + 4
     for name in ("config.json", "reward_curves.png", "tensorboard"):
@@ -77,9 +75,8 @@ def test_bad_init_from_is_refused_before_anything_is_written(setup, tmp_path, so
 
 
 def test_nan_loss_stops_and_keeps_last_good_checkpoint(setup, tmp_path):
-    """Two good iterations (checkpoint 2), then the run continues on corrupted
-    demonstrations: the losses turn NaN in iteration 2 (the total, of which behaviour
-    cloning is a term, is the first the check names) and the run stops."""
+    """Two good iterations (checkpoint 2), then corrupted demonstrations: the losses turn
+    NaN in iteration 2 (the total, of which BC is a term, may be named first); it stops."""
     env, demos, config, agent = setup
     train(config, str(tmp_path / "nan"), env=env, demos=demos, agent=agent, stop_after_iterations=2, **QUIET)
     corrupted = dataclasses.replace(demos, obs=np.full_like(demos.obs, np.nan))
@@ -131,8 +128,7 @@ def test_export_of_a_chosen_checkpoint(setup, tmp_path):
     for row, success in zip(rows, (0.2, 0.9, 0.5, 0.9 - 1e-6), strict=True):
         row["success/mean"] = str(success)
     with open(run / "metrics.csv", "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
+        (writer := csv.DictWriter(f, fieldnames=list(rows[0]))).writeheader()
         writer.writerows(rows)
     assert policy_io.best_checkpoint(str(run)) == 2
     # rows before every world has run one episode cap (here 24 decisions = 3 iterations of 8)
