@@ -16,7 +16,10 @@
 # 512), ENV_STEPS default 0.6 M. A run that already finished (its train.log has train.py's
 # "done:" line) is skipped, so the same command resumes a cut sweep. MERGE=BUNDLE (an earlier
 # call's .runs.json.gz, e.g. one kept under results/) carries a sweep over sessions: its runs
-# are skipped too and packed with the new ones.
+# are skipped too and packed with the new ones. EVAL_EPISODES=N (default 100 on a GPU, 0 on a
+# CPU) then plays each run's last checkpoint deterministically, N episodes per manipulation
+# at 0.5 cm (hiker_jax.skill_eval, RUN/skill_eval.json, packed too): at 2,048 worlds 3.2 M env
+# steps are ~2 episode caps a world, so the windowed curve's end is still the start's transient.
 set -uo pipefail
 chain="$1"; seeds="$2"; minutes="$3"; shift 3
 variants="$*"
@@ -31,19 +34,20 @@ packed=""  # runs an earlier call packed into $MERGE
 if [ -n "${MERGE:-}" ]; then
   packed=$(python3 -c "import sys; from hiker_jax import analysis; print(' '.join(analysis.bundle_run_paths(sys.argv[1])))" "$MERGE") || exit 1
 fi
-runs=""; todo=""
+runs=""; todo=""; evals=""  # evals: finished runs whose evaluation is missing
 for seed in $seeds; do for v in $variants; do
   run="$root/${chain}_${v}_seed${seed}"; runs="$runs $run"
   if [ -f "$run/train.log" ] && grep -q "^done:" "$run/train.log"; then echo "skip $run (finished)"
+    [ -f "$run/skill_eval.json" ] || evals="$evals $run"
   elif echo " $packed " | grep -qF " $run "; then echo "skip $run (in $MERGE)"
   else todo="$todo $run"; fi
 done; done
 n=$(echo $todo | wc -w)
 if [ "$backend" = mjx ]; then
-  jobs="${JOBS:-$n}"; worlds="${WORLDS:-2048}"; steps="${ENV_STEPS:-3200000}"
+  jobs="${JOBS:-$n}"; worlds="${WORLDS:-2048}"; steps="${ENV_STEPS:-3200000}"; eval_episodes="${EVAL_EPISODES:-100}"
   export XLA_PYTHON_CLIENT_MEM_FRACTION=$(python3 -c "print(round(0.84 / max(1, $jobs), 2))")
 else
-  jobs="${JOBS:-2}"; worlds="${WORLDS:-128}"; steps="${ENV_STEPS:-600000}"
+  jobs="${JOBS:-2}"; worlds="${WORLDS:-128}"; steps="${ENV_STEPS:-600000}"; eval_episodes="${EVAL_EPISODES:-0}"
 fi
 export PYTHONUNBUFFERED=1
 demos="runs/demos/${chain/skill/chain}_200.npz"
@@ -63,8 +67,19 @@ one_run() {  # RUN_DIR: train it (its log in RUN_DIR/train.log, with the wall ti
   echo "wall_s $((SECONDS - start))" >> "$run.log"; mv "$run.log" "$run/train.log"
   echo "$run: $(grep -c . "$run/metrics.csv" 2>/dev/null) rows, $((SECONDS - start)) s"
 }
-export -f one_run; export common
+eval_run() {  # RUN_DIR: its last checkpoint's deterministic success (RUN_DIR/skill_eval.{json,log})
+  [ -d "$1/checkpoints" ] || { echo "$1: no checkpoint to evaluate"; return; }
+  python3 -m hiker_jax.skill_eval --policy "$1" --episodes "$eval_episodes" --noise 0.5 --backend "$backend" \
+    --json "$1/skill_eval.json" > "$1/skill_eval.log" 2>&1 || { echo "$1: evaluation failed (skill_eval.log)"; return; }
+  echo "$1: $(grep -A1 '^noise_cm' "$1/skill_eval.log" | tr -s ' ' | tr '\n' ' ')"
+}
+export -f one_run eval_run; export common backend eval_episodes
 [ "$n" -gt 0 ] && echo $todo | tr ' ' '\n' | xargs -P "$jobs" -I{} bash -c 'one_run {}'
+if [ "$eval_episodes" -gt 0 ] && [ -n "$todo$evals" ]; then
+  ne=$(echo $todo $evals | wc -w); [ "$backend" = mjx ] && jobs="${JOBS:-$ne}" &&
+    export XLA_PYTHON_CLIENT_MEM_FRACTION=$(python3 -c "print(round(0.84 / max(1, $jobs), 2))")
+  echo $todo $evals | tr ' ' '\n' | xargs -P "$jobs" -I{} bash -c 'eval_run {}'
+fi
 mkdir -p "$out"
 python3 -c "import sys; from hiker_jax import analysis; analysis.pack_runs(sys.argv[4:], sys.argv[1], note=sys.argv[2], merge=sys.argv[3].split())" \
   "$out/fig4_${chain}.runs.json.gz" "experiments/fig4.sh $chain \"$seeds\" $minutes: $common" "${MERGE:-}" \

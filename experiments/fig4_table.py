@@ -6,8 +6,9 @@ One table per setting (skill model, backend, worlds, env-step budget, normaliser
 analysis.setting_label):
 per method the seeds, the windowed success at the end (each seed's mean over its last 5
 logged points, then mean [min, max] over seeds), over the whole run (the curve's mean), per
-manipulation at the end, the windowed return at the end, and the wall seconds per run (from
-train.log's last line, where kept).
+manipulation at the end, the windowed return at the end, the wall seconds per run (from
+train.log's last line, where kept) and, where a run has one (fig4.sh EVAL_EPISODES), the
+deterministic success of its last checkpoint at 0.5 cm per manipulation (mean over seeds).
 """
 from __future__ import annotations
 
@@ -25,10 +26,12 @@ def _end(run: analysis.RunLog, key: str, last: int = 5) -> float:
     return float(np.mean(y[-last:])) if len(y) else float("nan")
 
 
-def table(runs: Sequence[analysis.RunLog], walls: dict[str, float], area_from_decision: int = 0) -> str:
-    """Markdown tables of `runs` grouped by setting and method; `walls` maps run path to wall s;
-    area_from_decision: analysis.curve_summary's ("over the run" from there)."""
-    lines = []
+def table(runs: Sequence[analysis.RunLog], walls: dict[str, float], area_from_decision: int = 0,
+          evals: dict[str, dict] | None = None) -> str:
+    """Markdown tables of `runs` grouped by setting and method; `walls` maps run path to wall s,
+    `evals` to its analysis.end_eval; area_from_decision: analysis.curve_summary's ("over the
+    run" from there)."""
+    lines, evals = [], evals or {}
     groups = analysis.group_runs(runs)
     summary = {(r["model"], r["method"]): r for r in analysis.curve_summary(groups, area_from_decision=area_from_decision)}
     for model, methods in groups.items():
@@ -39,10 +42,13 @@ def table(runs: Sequence[analysis.RunLog], walls: dict[str, float], area_from_de
         budget = first.config.get("total_env_steps") or steps
         short = f" (the shortest run stopped at {steps / 1e6:.2f} M)" if steps < 0.99 * budget else ""
         names = " / ".join(s.split("_", 1)[1].replace("_", " ") for s in subtasks)
+        evaluated = [evals[r.path] for g in methods.values() for r in g if r.path in evals]
+        episodes = "/".join(sorted({str(e["episodes"]) for e in evaluated}))
         lines += [f"**{model}**{short}", "",
                   f"| method | seeds | success at the end, % | over the run, % | {names} at the end, % "
-                  "| return at the end | wall s per run |",
-                  "|---|---|---:|---:|---:|---:|---:|"]
+                  "| return at the end | wall s per run |" + (f" deterministic at 0.5 cm, % of {episodes} |"
+                                                                 if evaluated else ""),
+                  "|---|---|---:|---:|---:|---:|---:|" + ("---:|" if evaluated else "")]
         for method, group in methods.items():  # the paper's order (analysis.group_runs)
             row = summary.get((model, method))
             if row is None:
@@ -56,9 +62,28 @@ def table(runs: Sequence[analysis.RunLog], walls: dict[str, float], area_from_de
                 f"| {method} | {', '.join(map(str, sorted(row['seeds'])))} "
                 f"| **{100 * row['final']:.0f}** [{100 * row['final_min']:.0f}, {100 * row['final_max']:.0f}] "
                 f"| {100 * row['area']:.0f} [{100 * row['area_min']:.0f}, {100 * row['area_max']:.0f}] "
-                f"| {per_task} | {ret} | {wall_text} |")
+                f"| {per_task} | {ret} | {wall_text} |" + (f" {_deterministic(group, evals)} |" if evaluated else ""))
         lines.append("")
     return "\n".join(lines)
+
+
+def _deterministic(group: Sequence[analysis.RunLog], evals: dict[str, dict]) -> str:
+    """Per manipulation the mean over the group's evaluated runs of their success at 0.5 cm."""
+    rates = [evals[r.path]["success"]["0.5"] for r in group if "0.5" in evals.get(r.path, {}).get("success", {})]
+    if not rates:
+        return "-"
+    return " / ".join(f"{100 * np.mean([x[s] for x in rates]):.0f}" for s in sorted(rates[0], key=int))
+
+
+def end_evaluations(roots: Sequence[str]) -> dict[str, dict]:
+    """Run path (as load_runs names it) -> analysis.end_eval, from bundles or run directories."""
+    found = {}
+    for root in roots:
+        if root.endswith(analysis.RUN_BUNDLE_SUFFIX):
+            found.update({f"{root}:{r['path']}": r["end_eval"] for r in analysis.read_bundle(root)[1] if "end_eval" in r})
+        else:
+            found.update({d: e for d in analysis.find_runs([root]) if (e := analysis.end_eval(d)) is not None})
+    return found
 
 
 def wall_seconds(roots: Sequence[str]) -> dict[str, float]:
@@ -94,7 +119,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     runs, _ = analysis.split_finetunes(analysis.load_runs(args.roots))
     if not runs:
         raise SystemExit(f"no runs under {' '.join(args.roots)}")
-    print(table(runs, wall_seconds(args.roots), args.area_from_decision))
+    print(table(runs, wall_seconds(args.roots), args.area_from_decision, end_evaluations(args.roots)))
 
 
 if __name__ == "__main__":

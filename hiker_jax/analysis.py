@@ -85,12 +85,26 @@ def bundle_run_paths(path: str) -> list[str]:
     return [r["path"] for r in read_bundle(path)[1]]
 
 
+def end_eval(path: str) -> Optional[dict]:
+    """A run directory's skill_eval.json (experiments/fig4.sh EVAL_EPISODES: the deterministic
+    success of its last checkpoint) as {episodes, step, backend, success: {noise: {subtask:
+    rate}}}; None without one."""
+    file = os.path.join(path, "skill_eval.json")
+    if not os.path.isfile(file):
+        return None
+    with open(file) as f:
+        e = json.load(f)
+    return dict(episodes=e["episodes"], step=e.get("step"), backend=e.get("backend"),
+                success={n: {s: c["success"] for s, c in cells.items() if not s.startswith("_")}
+                         for n, cells in e["results"].items()})
+
+
 def pack_runs(paths: Sequence[str], out: str, note: str = "", merge: Sequence[str] = ()) -> dict:
     """Write run directories' config.json and curves (PACKED_COLUMNS and the reward /
     success columns plots.metric_prefix picks, 3 significant digits, NaN as null) into one
     gzipped JSON file `out` (named *.runs.json.gz so that `load_runs` finds it): the config
     entries all runs share once ("common"), each run's own ones beside its columns and the
-    last lines of its train.log (its wall time) where there is one (28 runs of 469
+    last lines of its train.log (its wall time) and its end_eval where there are (28 runs of 469
     iterations, logged every 10: 22 KB). `merge`: earlier bundles whose runs join these
     (a sweep finished over several sessions; their notes, the commands, are kept after
     `note`, one a line), a run directory in `paths` replacing the
@@ -113,6 +127,8 @@ def pack_runs(paths: Sequence[str], out: str, note: str = "", merge: Sequence[st
         if os.path.isfile(log):
             with open(log) as f:
                 entry["log_tail"] = [line.strip() for line in f if line.strip()][-3:]
+        if (evaluation := end_eval(path)) is not None:
+            entry["end_eval"] = evaluation
         runs.append(entry)
     fresh, notes = {r["path"] for r in runs}, [note] if note else []
     for bundle in merge:

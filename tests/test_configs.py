@@ -56,13 +56,15 @@ def test_fig4_script_skips_the_runs_of_an_earlier_bundle_and_packs_them_with_its
     shutil.rmtree(os.path.join("runs", "fig4", "skill2_mlp_seed0"))  # a new session: only the bundle is left
     with open(os.path.join("runs", "fig4", "skill2_mlp_seed1", "train.log"), "w") as f:
         f.write("done: 10 iterations\n")
-    env = {**os.environ, "BACKEND": "mujoco", "OUT": "out", "MERGE": "earlier.runs.json.gz",
+    env = {**os.environ, "BACKEND": "mujoco", "OUT": "out", "MERGE": "earlier.runs.json.gz", "EVAL_EPISODES": "1",
            "PATH": os.path.dirname(sys.executable) + os.pathsep + os.environ["PATH"]}
     done = subprocess.run(["bash", os.path.join(ROOT, "experiments", "fig4.sh"), "skill2", "0 1", "1", "mlp"],
                           env=env, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     assert "skip runs/fig4/skill2_mlp_seed0 (in earlier.runs.json.gz)" in done.stdout
     assert "skip runs/fig4/skill2_mlp_seed1 (finished)" in done.stdout and "0 to train" in done.stdout
+    # the finished run lacks its evaluation: asked for, but it kept no checkpoint (the bundled one is not asked)
+    assert "runs/fig4/skill2_mlp_seed1: no checkpoint to evaluate" in done.stdout and "seed0: no" not in done.stdout
     assert not os.path.exists(os.path.join("runs", "demos"))
     bundle = os.path.join("out", "fig4_skill2.runs.json.gz")
     assert analysis.bundle_run_paths(bundle) == [os.path.join("runs", "fig4", f"skill2_mlp_seed{s}") for s in (0, 1)]

@@ -292,6 +292,33 @@ def test_fig4_table_lists_every_method_of_a_bundle_in_the_papers_order():
     assert missing.returncode != 0 and "no runs under /no/such/dir" in missing.stderr
 
 
+def test_fig4_table_adds_the_end_evaluation_a_run_kept(tmp_path):
+    """fig4.sh EVAL_EPISODES: a run's skill_eval.json (made here by skill_eval itself) is
+    packed with its curves, and fig4_table shows its deterministic success, from the bundle
+    and from the run directory alike."""
+    import subprocess
+    import sys
+
+    from hiker_jax import analysis, skill_eval
+
+    shipped, run = ROOT / "results" / "h100-2026-12-12" / "skill2", tmp_path / "runs" / "skill2_mlp_seed0"
+    run.mkdir(parents=True)
+    for name in ("metrics.csv.gz", "config.json"):
+        shutil.copy(shipped / name, run / name)
+    assert skill_eval.main(["--policy", str(SHIPPED_SKILL2), "--episodes", "1", "--subtasks", "2", "--backend",
+                            "mujoco", "--json", str(run / "skill_eval.json")]) == 0
+    rate = json.loads((run / "skill_eval.json").read_text())["results"]["0.5"]["2"]["success"]
+    assert analysis.end_eval(str(run))["success"] == {"0.5": {"2": rate}} and analysis.end_eval(str(tmp_path)) is None
+    bundle = tmp_path / "b.runs.json.gz"
+    analysis.pack_runs([str(run)], str(bundle))
+    for root in (bundle, tmp_path / "runs"):
+        done = subprocess.run([sys.executable, str(ROOT / "experiments" / "fig4_table.py"), str(root)],
+                              capture_output=True, text=True, timeout=120)
+        assert done.returncode == 0, done.stderr
+        header, _, row = [line for line in done.stdout.splitlines() if line.startswith("|")]
+        assert header.endswith("| deterministic at 0.5 cm, % of 1 |") and row.endswith(f"| {100 * rate:.0f} |")
+
+
 def test_a_run_kept_with_its_metrics_gzipped_reads_as_the_csv(tmp_path):
     """results/ keeps long runs' metrics.csv gzipped (metrics.csv.gz): find_runs finds them
     and load_run / experiments/cost.py read the same numbers as from the CSV."""
