@@ -4,8 +4,12 @@
 # Fig. 6: success rate per evaluation case (case c needs the last c manipulations) and
 # observation-noise level, 1,000 episodes per cell, methods side by side. `evaluate.py
 # --json` writes exactly these cells; this notebook draws them with the same function as
-# `evaluate.py --png` (`hiker_jax.plots.plot_heatmap`). Set `HIKER_NB_EVAL` to other JSON
-# files (separated by `:`); their cells are drawn together, one panel per method.
+# `evaluate.py --png` (`hiker_jax.plots.plot_heatmap`). Drawn here: the three methods on MJX
+# (GPU), joined from 19 runs by `evaluate.py --merge`. Set `HIKER_NB_EVAL` to other JSON
+# files (separated by `:`); their cells are drawn together, one panel per method. The C
+# MuJoCo table (CPU) is `results/cpu-2026-12-24/fig6_hiker_ftplanner_cpu_1000.json.gz`,
+# `results/cpu-2026-12-18/fig6_roman_cpu_1000.json.gz`, `results/cpu-2026-12-12/fig6_expert_cpu_1000.json`
+# and `results/cpu-2026-12-19/fig6_expert_cpu_1000_1.0_1.5.json`.
 
 # %%
 import os
@@ -14,9 +18,7 @@ if os.path.basename(os.getcwd()) == "notebooks" and os.path.isdir("../hiker_jax"
     os.chdir("..")  # Jupyter starts in notebooks/; paths are from the root
 SMALL = os.environ.get("HIKER_NB_SMALL") == "1"  # nothing here is slow
 FIGURES = os.environ.get("HIKER_FIGURES", "docs/figures")
-EVAL = os.environ.get(
-    "HIKER_NB_EVAL", os.pathsep.join(["results/cpu-2026-12-24/fig6_hiker_ftplanner_cpu_1000.json.gz", "results/cpu-2026-12-18/fig6_roman_cpu_1000.json.gz", "results/cpu-2026-12-12/fig6_expert_cpu_1000.json", "results/cpu-2026-12-19/fig6_expert_cpu_1000_1.0_1.5.json"])
-).split(os.pathsep)
+EVAL = os.environ.get("HIKER_NB_EVAL", "results/h200-2026-12-24/fig6_mjx_1000.json.gz").split(os.pathsep)
 
 # %%
 import numpy as np
