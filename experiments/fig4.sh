@@ -82,6 +82,6 @@ if [ "$eval_episodes" -gt 0 ] && [ -n "$todo$evals" ]; then
 fi
 mkdir -p "$out"
 python3 -c "import sys; from hiker_jax import analysis; analysis.pack_runs(sys.argv[4:], sys.argv[1], note=sys.argv[2], merge=sys.argv[3].split())" \
-  "$out/fig4_${chain}.runs.json.gz" "experiments/fig4.sh $chain \"$seeds\" $minutes: $common" "${MERGE:-}" \
+  "$out/fig4_${chain}.runs.json.gz" "experiments/fig4.sh $chain \"$seeds\" $minutes: $common; EVAL_EPISODES=$eval_episodes" "${MERGE:-}" \
   $(for r in $runs; do { [ -f "$r/metrics.csv" ] || [ -f "$r/metrics.csv.gz" ]; } && echo "$r"; done)
 ls -la "$out"

@@ -38,6 +38,9 @@ def table(runs: Sequence[analysis.RunLog], walls: dict[str, float], area_from_de
         first = next(iter(methods.values()))[0]
         subtasks = sorted(k.split("/", 1)[1] for k in first.columns
                           if k.startswith("success_window/") and k != "success_window/mean")
+        if not any(m == model for m, _ in summary):  # no episode ended inside the window yet
+            lines += [f"**{model}**: no windowed success logged (runs too short)", ""]
+            continue
         steps = min(r["env_steps"] for (m, _), r in summary.items() if m == model)
         budget = first.config.get("total_env_steps") or steps
         short = f" (the shortest run stopped at {steps / 1e6:.2f} M)" if steps < 0.99 * budget else ""
