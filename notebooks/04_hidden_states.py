@@ -1,20 +1,20 @@
 # %% [markdown]
 # # Hidden states of the first DyKAN layer, by manipulation (the paper's Fig. 5)
 #
-# The paper (section V-B) collects the states of the first DyKAN hidden layer of the
-# actor, the r_e critic and the r_i critic while a skill runs, 20,000 per manipulation,
-# and maps them to 2-D with t-SNE: the manipulations form separate clusters, although
-# no subtask id is in S.
+# The paper (V-B) maps the first DyKAN hidden layer's states of the actor and both critics
+# while a skill runs, 20,000 per manipulation, to 2-D with t-SNE: the manipulations form
+# separate clusters, though no subtask id is in S.
 #
 # Here: each skill in `RUNS` plays skill episodes of each of its manipulations (its mean
-# action, as the planner runs it; C MuJoCo on CPU, MJX on an accelerator), the states S
-# it meets are kept per manipulation, normalised as in its training, and passed through
-# each network's first hidden layer; t-SNE (scikit-learn) maps them to 2-D.
+# action, as the planner runs it; MJX on an accelerator, else C MuJoCo), the states S
+# it meets are kept per manipulation (`HIKER_NB_SAMPLES`; default the paper's 20,000 on an
+# accelerator, 1,000 on CPU), normalised as in its training, and passed through each
+# network's first hidden layer; t-SNE (scikit-learn) maps them to 2-D.
 #
-# The shipped skills (`hiker_jax/checkpoints/hiker/skill1`, `skill2`) are exported
-# policies: they hold the actor only. The critics live in a training run's checkpoint
-# (`RUN/checkpoints/<iteration>/`): set `HIKER_NB_RUNS` to run directories (separated
-# by `:`) to draw them too.
+# The shipped skills (`hiker_jax/checkpoints/hiker/skill1`, `skill2`) are exported: they
+# hold the actor only. The critics live in a training run's checkpoint
+# (`RUN/checkpoints/<iteration>/`): set `HIKER_NB_RUNS` to run directories (`:` between
+# them) to draw them too.
 
 # %%
 import os
@@ -22,15 +22,14 @@ import os
 import jax
 
 if os.path.basename(os.getcwd()) == "notebooks" and os.path.isdir("../hiker_jax"):
-    os.chdir("..")  # Jupyter starts in notebooks/; paths are from the root
+    os.chdir("..")  # Jupyter starts in notebooks/
 SMALL = os.environ.get("HIKER_NB_SMALL") == "1"
 FIGURES = os.environ.get("HIKER_FIGURES", "docs/figures")
 RUNS = os.environ.get("HIKER_NB_RUNS", os.pathsep.join(
     ["hiker_jax/checkpoints/hiker/skill1", "hiker_jax/checkpoints/hiker/skill2"])).split(os.pathsep)
 ACCELERATOR = jax.default_backend() != "cpu"
 BACKEND = "mjx" if ACCELERATOR else "mujoco"
-# the paper's 20,000 on an accelerator
-SAMPLES = 60 if SMALL else (20_000 if ACCELERATOR else 1_000)
+SAMPLES = 60 if SMALL else int(os.environ.get("HIKER_NB_SAMPLES", 20_000 if ACCELERATOR else 1_000))
 WORLDS = 2 if SMALL else (256 if ACCELERATOR else 16)  # episodes per manipulation and round
 STEPS = 40 if SMALL else None  # decisions per episode (None: to the cap)
 SEED = 0
