@@ -13,6 +13,7 @@ deterministic success of its last checkpoint at 0.5 cm per manipulation (mean ov
 from __future__ import annotations
 
 import argparse
+import os
 import re
 from typing import Sequence
 
@@ -78,36 +79,39 @@ def _deterministic(group: Sequence[analysis.RunLog], evals: dict[str, dict]) -> 
     return " / ".join(f"{100 * np.mean([x[s] for x in rates]):.0f}" for s in sorted(rates[0], key=int))
 
 
-def end_evaluations(roots: Sequence[str]) -> dict[str, dict]:
-    """Run path (as load_runs names it) -> analysis.end_eval, from bundles or run directories."""
+def _per_run(roots: Sequence[str], from_bundle, from_dir) -> dict:
+    """Run path (as load_runs names it) -> what from_bundle(bundled run) or from_dir(run
+    directory) reads of it, where that is not None."""
     found = {}
     for root in roots:
         if root.endswith(analysis.RUN_BUNDLE_SUFFIX):
-            found.update({f"{root}:{r['path']}": r["end_eval"] for r in analysis.read_bundle(root)[1] if "end_eval" in r})
+            items = ((f"{root}:{r['path']}", from_bundle(r)) for r in analysis.read_bundle(root)[1])
         else:
-            found.update({d: e for d in analysis.find_runs([root]) if (e := analysis.end_eval(d)) is not None})
+            items = ((d, from_dir(d)) for d in analysis.find_runs([root]))
+        found.update((path, value) for path, value in items if value is not None)
     return found
 
 
-def wall_seconds(roots: Sequence[str]) -> dict[str, float]:
-    """Run path (as load_runs names it) -> wall seconds from the kept train.log tail."""
-    import os
+def end_evaluations(roots: Sequence[str]) -> dict[str, dict]:
+    """Run path -> analysis.end_eval, from bundles or run directories."""
+    return _per_run(roots, lambda r: r.get("end_eval"), analysis.end_eval)
 
+
+def _log_tail(run_dir: str) -> list[str] | None:
+    log = os.path.join(run_dir, "train.log")
+    if not os.path.isfile(log):
+        return None
+    with open(log) as f:
+        return f.read().splitlines()[-3:]
+
+
+def wall_seconds(roots: Sequence[str]) -> dict[str, float]:
+    """Run path -> wall seconds from the kept train.log tail."""
     walls = {}
-    for root in roots:
-        if root.endswith(analysis.RUN_BUNDLE_SUFFIX):
-            tails = {f"{root}:{r['path']}": r.get("log_tail", ()) for r in analysis.read_bundle(root)[1]}
-        else:
-            tails = {}
-            for d in analysis.find_runs([root]):
-                log = os.path.join(d, "train.log")
-                if os.path.isfile(log):
-                    with open(log) as f:
-                        tails[d] = f.read().splitlines()[-3:]
-        for path, tail in tails.items():
-            for line in tail:
-                if m := re.match(r"wall_s (\d+)", line.strip()):
-                    walls[path] = float(m.group(1))
+    for path, tail in _per_run(roots, lambda r: r.get("log_tail"), _log_tail).items():
+        for line in tail:
+            if m := re.match(r"wall_s (\d+)", line.strip()):
+                walls[path] = float(m.group(1))
     return walls
 
 
