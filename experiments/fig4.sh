@@ -20,6 +20,8 @@
 # CPU) then plays each run's last checkpoint deterministically, N episodes per manipulation
 # at 0.5 cm (hiker_jax.skill_eval, RUN/skill_eval.json, packed too): at 2,048 worlds 3.2 M env
 # steps are ~2 episode caps a world, so the windowed curve's end is still the start's transient.
+# EVAL_BACKEND (default BACKEND) evaluates elsewhere: runs trained on the GPU machine, copied
+# here, BACKEND=mjx EVAL_BACKEND=mujoco JOBS=2 on a CPU packs them with C MuJoCo evaluations.
 set -uo pipefail
 chain="$1"; seeds="$2"; minutes="$3"; shift 3
 variants="$*"
@@ -69,11 +71,12 @@ one_run() {  # RUN_DIR: train it (its log in RUN_DIR/train.log, with the wall ti
 }
 eval_run() {  # RUN_DIR: its last checkpoint's deterministic success (RUN_DIR/skill_eval.{json,log})
   [ -d "$1/checkpoints" ] || { echo "$1: no checkpoint to evaluate"; return; }
-  python3 -m hiker_jax.skill_eval --policy "$1" --episodes "$eval_episodes" --noise 0.5 --backend "$backend" \
+  python3 -m hiker_jax.skill_eval --policy "$1" --episodes "$eval_episodes" --noise 0.5 --backend "$eval_backend" \
     --json "$1/skill_eval.json" > "$1/skill_eval.log" 2>&1 || { echo "$1: evaluation failed (skill_eval.log)"; return; }
   echo "$1: $(grep -A1 '^noise_cm' "$1/skill_eval.log" | tr -s ' ' | tr '\n' ' ')"
 }
-export -f one_run eval_run; export common backend eval_episodes
+eval_backend="${EVAL_BACKEND:-$backend}"
+export -f one_run eval_run; export common backend eval_episodes eval_backend
 [ "$n" -gt 0 ] && echo $todo | tr ' ' '\n' | xargs -P "$jobs" -I{} bash -c 'one_run {}'
 if [ "$eval_episodes" -gt 0 ] && [ -n "$todo$evals" ]; then
   ne=$(echo $todo $evals | wc -w); [ "$backend" = mjx ] && jobs="${JOBS:-$ne}" &&
@@ -82,6 +85,6 @@ if [ "$eval_episodes" -gt 0 ] && [ -n "$todo$evals" ]; then
 fi
 mkdir -p "$out"
 python3 -c "import sys; from hiker_jax import analysis; analysis.pack_runs(sys.argv[4:], sys.argv[1], note=sys.argv[2], merge=sys.argv[3].split())" \
-  "$out/fig4_${chain}.runs.json.gz" "experiments/fig4.sh $chain \"$seeds\" $minutes: $common; EVAL_EPISODES=$eval_episodes" "${MERGE:-}" \
+  "$out/fig4_${chain}.runs.json.gz" "experiments/fig4.sh $chain \"$seeds\" $minutes: $common; EVAL_EPISODES=$eval_episodes EVAL_BACKEND=$eval_backend" "${MERGE:-}" \
   $(for r in $runs; do { [ -f "$r/metrics.csv" ] || [ -f "$r/metrics.csv.gz" ]; } && echo "$r"; done)
 ls -la "$out"

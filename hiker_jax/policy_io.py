@@ -101,9 +101,18 @@ def _read_config(path: str, hint: str) -> configs.TrainConfig:
 
 
 def _restore(directory: str):
-    """Restore an orbax StandardSave directory as saved (nested dicts of arrays)."""
+    """Restore an orbax StandardSave directory (nested dicts of arrays) onto this host's
+    first device, whatever devices it was saved from: without a target orbax rebuilds the
+    saved shardings, which fails ("Topology mismatch") for a run trained on a GPU or over
+    several devices and read on a CPU."""
+    directory = os.path.abspath(directory)
+    device = jax.sharding.SingleDeviceSharding(jax.local_devices()[0])
     with ocp.StandardCheckpointer() as ckptr:
-        return ckptr.restore(os.path.abspath(directory))
+        saved = ckptr.metadata(directory)
+        saved = getattr(saved, "item_metadata", saved)
+        saved = getattr(saved, "tree", saved)
+        target = jax.tree.map(lambda m: jax.ShapeDtypeStruct(m.shape, m.dtype, sharding=device), saved)
+        return ckptr.restore(directory, target)
 
 
 def is_exported(path: str) -> bool:

@@ -1,4 +1,5 @@
-"""Data parallel over 2 (fake CPU) devices gives the same numbers as 1 device.
+"""Data parallel over 2 (fake CPU) devices gives the same numbers as 1 device, and its
+checkpoint (worlds sharded over both) loads as a policy in a 1-device process.
 
 XLA_FLAGS=--xla_force_host_platform_device_count=2 must be set before jax initialises,
 so the comparison runs in a subprocess; the rest of the suite keeps one device.
@@ -9,6 +10,11 @@ import subprocess
 import sys
 import textwrap
 
+import jax
+import numpy as np
+
+from hiker_jax import policy_io
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 SCRIPT = textwrap.dedent("""
@@ -18,6 +24,8 @@ SCRIPT = textwrap.dedent("""
     from toy_env import small_config, toy_setup
     from hiker_jax.rl import actor_critic, parallel
     from hiker_jax.rl.trainer import make_trainer
+    from hiker_jax import checkpoint
+    from hiker_jax.rl import loop
 
     assert jax.device_count() == 2, jax.devices()
     env, demos = toy_setup()
@@ -37,16 +45,18 @@ SCRIPT = textwrap.dedent("""
             state, metrics = iteration(state, d)
         leaves = jax.tree.leaves(jax.device_get((state.params, state.net_state, state.disc_params,
                                                   state.obs_stats, state.env_state.obs)))
+        if n == 2:
+            loop.save_config(config, sys.argv[1]); checkpoint.Checkpointer(sys.argv[1]).save(2, state)
         out[n] = {"leaves": [np.asarray(x, np.float64).ravel().tolist() for x in leaves],
                   "loss": float(metrics["loss"]), "reward": float(metrics["reward_extrinsic"])}
     print("RESULT" + json.dumps(out))
 """)
 
 
-def test_two_devices_equal_one_device():
+def test_two_devices_equal_one_device(tmp_path):
     flags = f"{os.environ.get('XLA_FLAGS', '')} --xla_force_host_platform_device_count=2".strip()
     env = dict(os.environ, XLA_FLAGS=flags, JAX_PLATFORMS="cpu")
-    r = subprocess.run([sys.executable, "-c", SCRIPT], cwd=ROOT, env=env, capture_output=True,
+    r = subprocess.run([sys.executable, "-c", SCRIPT, str(tmp_path)], cwd=ROOT, env=env, capture_output=True,
                        text=True, timeout=400)
     assert r.returncode == 0, r.stderr[-3000:]
     line = [l for l in r.stdout.splitlines() if l.startswith("RESULT")][0]
@@ -59,3 +69,8 @@ def test_two_devices_equal_one_device():
         assert diff <= 1e-5, diff
     assert abs(one["loss"] - two["loss"]) <= 1e-4 * max(1.0, abs(one["loss"]))
     assert abs(one["reward"] - two["reward"]) <= 1e-5
+    # Here one device: orbax alone would rebuild the 2-device shardings ("Topology mismatch").
+    policy = policy_io.load_policy(str(tmp_path))
+    loaded = [np.asarray(x, np.float64).ravel().tolist() for x in jax.tree.leaves(
+        (policy.actor_params, policy.log_std, policy.actor_state, policy.obs_stats))]
+    assert policy.step == 2 and all(x in two["leaves"] for x in loaded)
