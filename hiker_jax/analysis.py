@@ -99,6 +99,47 @@ def end_eval(path: str) -> Optional[dict]:
                          for n, cells in e["results"].items()})
 
 
+def rewindow_run(path: str, episode_cap: int = 800) -> int:
+    """Recompute run `path`'s `*_window/` columns in its metrics.csv from the per-interval
+    ones (episodes/, reward/, success/) with today's EpisodeWindow, which keeps a short last
+    interval's predecessor (runs logged before 2026-12-25 read high at a short last interval:
+    2,048 worlds, 157 iterations). The file as logged is kept as metrics_logged.csv.
+    episode_cap: the env's cap in decisions (lab skills: 800). Returns the rows changed."""
+    import csv
+    import types
+
+    from hiker_jax.rl.loop import EpisodeWindow
+
+    file = os.path.join(path, "metrics.csv")
+    rows = plots.metrics_rows(file) if os.path.isfile(file) else []
+    if not rows or "iteration" not in rows[0]:
+        raise ValueError(f"{path}: no metrics.csv with an iteration column to recompute")
+    config = load_run(path).config
+    names = [k[len("episodes/"):] for k in rows[0] if k.startswith("episodes/")]
+    window = EpisodeWindow(1, episode_cap)
+    subtasks = types.SimpleNamespace(subtasks=[int(n.split("_")[0]) for n in names])
+    changed, previous = 0, 0
+    for row in rows:
+        value = lambda key: float(row[key]) if row.get(key) not in ("", None, "nan") else 0.0
+        episodes = np.array([value(f"episodes/{n}") for n in names])
+        iteration = int(float(row["iteration"]))
+        window.add(episodes, episodes * [value(f"reward/{n}") for n in names],
+                   episodes * [value(f"success/{n}") for n in names],
+                   iteration * config["unroll_length"], (iteration - previous) * config["unroll_length"])
+        previous = iteration
+        new = {k: v for k, v in window.scalars(subtasks).items() if k in row}
+        logged = {k: float(row[k]) if row[k] not in ("", None) else np.nan for k in new}
+        changed += any(not np.isclose(logged[k], v, rtol=1e-5, equal_nan=True) for k, v in new.items())
+        row.update({k: "" if np.isnan(v) else repr(v) for k, v in new.items()})
+    if not os.path.exists(kept := os.path.join(path, "metrics_logged.csv")):
+        os.replace(file, kept)
+    with open(file, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    return changed
+
+
 def pack_runs(paths: Sequence[str], out: str, note: str = "", merge: Sequence[str] = ()) -> dict:
     """Write run directories' config.json and curves (PACKED_COLUMNS and the reward /
     success columns plots.metric_prefix picks, 3 significant digits, NaN as null) into one

@@ -239,7 +239,8 @@ def _write_pretrain_curve(run_dir: str, losses: np.ndarray) -> None:
 
 
 class EpisodeWindow:
-    """Per-subtask episode sums over the last `intervals` log intervals.
+    """Per-subtask episode sums over the last log intervals that together span at least one
+    episode cap of decisions (`intervals` of them where the cap is not known).
 
     All worlds start together, so episodes that run to the time cap end in waves (every
     max_steps / unroll_length iterations) and one interval's success rate swings between
@@ -256,10 +257,23 @@ class EpisodeWindow:
         self.world_decisions: Optional[int] = None
         self._rows: list = []
 
-    def add(self, episodes, returns, successes, world_decisions: Optional[int] = None) -> None:
+    def add(self, episodes, returns, successes, world_decisions: Optional[int] = None,
+            decisions: Optional[int] = None) -> None:
+        """decisions: the interval's length per world (default: the worlds' age since the
+        last add). The window is kept by decisions, not by a count of intervals: a run's
+        short last interval (157 iterations logged every 10) must not push out the interval
+        that held the previous wave of timeouts, or the last point reads mostly successes
+        (2,048 worlds, 3.2 M env steps: 25 % before it, 54 % at it)."""
+        if decisions is None and world_decisions is not None:
+            decisions = world_decisions - (self.world_decisions or 0)
         self._rows.append((np.asarray(episodes, np.float64), np.asarray(returns, np.float64),
-                           np.asarray(successes, np.float64)))
-        self._rows = self._rows[-self.intervals:]
+                           np.asarray(successes, np.float64), decisions))
+        spans = [r[3] for r in self._rows]
+        if self.episode_cap > 0 and None not in spans:
+            while len(self._rows) > 1 and sum(spans[1:]) >= self.episode_cap:
+                self._rows.pop(0); spans.pop(0)
+        else:
+            self._rows = self._rows[-self.intervals:]
         self.world_decisions = world_decisions
 
     def scalars(self, config) -> dict[str, float]:
@@ -286,7 +300,7 @@ def _scalars(config, history_sums: dict, count: int, window: Optional[EpisodeWin
     returns = history_sums.pop("episode_return_sum")
     successes = history_sums.pop("success_sum")
     if window is not None:
-        window.add(episodes, returns, successes, world_decisions)
+        window.add(episodes, returns, successes, world_decisions, decisions=count * config.unroll_length)
     nan = float("nan")  # no episode of that subtask ended in the interval
     for i, s in enumerate(config.subtasks):
         name = f"{s}_{SUBTASK_NAMES[s]}"
