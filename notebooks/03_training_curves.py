@@ -59,7 +59,7 @@ if len(methods) == 1:
 
 # %%
 fig = plots.plot_training_curves(analysis.curve_groups(compared), metric="reward", ylabel="episode extrinsic return")
-plots.show(fig, f"{FIGURES}/fig4_reward_curves.png", dpi=90, colors=48)  # 48 colours: a third smaller
+plots.show(fig, f"{FIGURES}/fig4_reward_curves.png", dpi=80, colors=32)  # 7 rows in ~100 KB (octree palette: a light min-max band may not show)
 
 # %% [markdown]
 # ## Fig. 4 in numbers

@@ -49,6 +49,16 @@ def execute(nb: nbformat.NotebookNode, timeout: int = 1800, path: pathlib.Path =
     repository root; the tests start it in notebooks/, as Jupyter does), inheriting this
     process's environment; raises CellExecutionError on the first error."""
     NotebookClient(nb, timeout=timeout, kernel_name="python3", resources={"metadata": {"path": str(path)}}).execute()
+    return without_timestamps(nb)
+
+
+def without_timestamps(nb: nbformat.NotebookNode) -> nbformat.NotebookNode:
+    """Drop the kernel's per-cell execution timestamps and number the cell ids: they change
+    on every run (diffs of a rebuilt notebook show only its outputs) and the timestamps are
+    ~10 % of a notebook's bytes."""
+    for i, cell in enumerate(nb.cells):
+        cell.metadata.pop("execution", None)
+        cell.id = f"cell-{i}"
     return nb
 
 
