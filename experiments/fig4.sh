@@ -22,6 +22,9 @@
 # steps are ~2 episode caps a world, so the windowed curve's end is still the start's transient.
 # EVAL_BACKEND (default BACKEND) evaluates elsewhere: runs trained on the GPU machine, copied
 # here, BACKEND=mjx EVAL_BACKEND=mujoco JOBS=2 on a CPU packs them with C MuJoCo evaluations.
+# TAR=FILE (for that copy): each new run's last checkpoint exported to RUN/export (float32, the
+# same policy), then the runs without checkpoints/ and tensorboard/ (whole training states,
+# 11-18 MB a run at 2,048 worlds) in one tar.gz; a run without checkpoints/ is evaluated from export/.
 set -uo pipefail
 chain="$1"; seeds="$2"; minutes="$3"; shift 3
 variants="$*"
@@ -70,8 +73,9 @@ one_run() {  # RUN_DIR: train it (its log in RUN_DIR/train.log, with the wall ti
   echo "$run: $(grep -c . "$run/metrics.csv" 2>/dev/null) rows, $((SECONDS - start)) s"
 }
 eval_run() {  # RUN_DIR: its last checkpoint's deterministic success (RUN_DIR/skill_eval.{json,log})
-  [ -d "$1/checkpoints" ] || { echo "$1: no checkpoint to evaluate"; return; }
-  python3 -m hiker_jax.skill_eval --policy "$1" --episodes "$eval_episodes" --noise 0.5 --backend "$eval_backend" \
+  local policy="$1"; [ -d "$1/checkpoints" ] || policy="$1/export"
+  [ -d "$policy" ] || { echo "$1: no checkpoint to evaluate"; return; }
+  python3 -m hiker_jax.skill_eval --policy "$policy" --episodes "$eval_episodes" --noise 0.5 --backend "$eval_backend" \
     --json "$1/skill_eval.json" > "$1/skill_eval.log" 2>&1 || { echo "$1: evaluation failed (skill_eval.log)"; return; }
   echo "$1: $(grep -A1 '^noise_cm' "$1/skill_eval.log" | tr -s ' ' | tr '\n' ' ')"
 }
@@ -84,6 +88,13 @@ if [ "$eval_episodes" -gt 0 ] && [ -n "$todo$evals" ]; then
   echo $todo $evals | tr ' ' '\n' | xargs -P "$jobs" -I{} bash -c 'eval_run {}'
 fi
 mkdir -p "$out"
+if [ -n "${TAR:-}" ]; then  # every run that has a checkpoint and no export yet (this call's or an earlier's)
+  for r in $runs; do
+    [ -d "$r/checkpoints" ] && [ ! -f "$r/export/policy.msgpack" ] && python3 -m hiker_jax.policy_io --run "$r" --out "$r/export" > "$r/export.log" 2>&1
+    [ -d "$r/checkpoints" ] && [ ! -f "$r/export/policy.msgpack" ] && { echo "$r: export failed ($r/export.log); no tar written"; exit 1; }
+  done
+  tar czf "$TAR" --exclude=checkpoints --exclude=tensorboard $(for r in $runs; do [ -d "$r" ] && echo "$r"; done) && echo "wrote $TAR"
+fi
 python3 -c "import sys; from hiker_jax import analysis; analysis.pack_runs(sys.argv[4:], sys.argv[1], note=sys.argv[2], merge=sys.argv[3].split())" \
   "$out/fig4_${chain}.runs.json.gz" "experiments/fig4.sh $chain \"$seeds\" $minutes: $common; EVAL_EPISODES=$eval_episodes EVAL_BACKEND=$eval_backend" "${MERGE:-}" \
   $(for r in $runs; do { [ -f "$r/metrics.csv" ] || [ -f "$r/metrics.csv.gz" ]; } && echo "$r"; done)

@@ -99,33 +99,41 @@ def end_eval(path: str) -> Optional[dict]:
                          for n, cells in e["results"].items()})
 
 
-def rewindow_run(path: str, episode_cap: int = 800) -> int:
+def rewindow_run(path: str, episode_cap: Optional[int] = None) -> int:
     """Recompute run `path`'s `*_window/` columns in its metrics.csv from the per-interval
     ones (episodes/, reward/, success/) with today's EpisodeWindow, which keeps a short last
     interval's predecessor (runs logged before 2026-12-25 read high at a short last interval:
-    2,048 worlds, 157 iterations). The file as logged is kept as metrics_logged.csv.
-    episode_cap: the env's cap in decisions (lab skills: 800). Returns the rows changed."""
+    2,048 worlds, 157 iterations). A never-resumed run's other rows come out as logged; rows
+    a resume logged again (after a crash) count once, the later one. The file as logged is
+    kept as metrics_logged.csv. episode_cap: the env's cap in decisions (default the lab's,
+    envs/lab/config.py: 2,400 for a planner, 800 for a skill). Returns the rows changed."""
     import csv
     import types
 
     from hiker_jax.rl.loop import EpisodeWindow
 
     file = os.path.join(path, "metrics.csv")
-    rows = plots.metrics_rows(file) if os.path.isfile(file) else []
+    if not os.path.isfile(file):
+        raise ValueError(f"{path}: no metrics.csv to recompute (a metrics.csv.gz: gunzip it first)")
+    rows = plots.metrics_rows(file)
     if not rows or "iteration" not in rows[0]:
-        raise ValueError(f"{path}: no metrics.csv with an iteration column to recompute")
+        raise ValueError(f"{path}: metrics.csv has no iteration column to recompute from")
     config = load_run(path).config
+    cap = episode_cap or (2400 if config.get("mixing") else 800)
+    unroll, every = config["unroll_length"], config["log_every_iterations"]
+    later = [int(float(r["iteration"])) for r in rows]
+    rows = [r for i, r in enumerate(rows) if all(it > later[i] for it in later[i + 1:])]
     names = [k[len("episodes/"):] for k in rows[0] if k.startswith("episodes/")]
-    window = EpisodeWindow(1, episode_cap)
+    window = EpisodeWindow(1, cap)
     subtasks = types.SimpleNamespace(subtasks=[int(n.split("_")[0]) for n in names])
-    changed, previous = 0, 0
+    changed, previous = 0, None
     for row in rows:
         value = lambda key: float(row[key]) if row.get(key) not in ("", None, "nan") else 0.0
         episodes = np.array([value(f"episodes/{n}") for n in names])
         iteration = int(float(row["iteration"]))
+        span = iteration - previous if previous is not None else min(iteration, every)
         window.add(episodes, episodes * [value(f"reward/{n}") for n in names],
-                   episodes * [value(f"success/{n}") for n in names],
-                   iteration * config["unroll_length"], (iteration - previous) * config["unroll_length"])
+                   episodes * [value(f"success/{n}") for n in names], iteration * unroll, span * unroll)
         previous = iteration
         new = {k: v for k, v in window.scalars(subtasks).items() if k in row}
         logged = {k: float(row[k]) if row[k] not in ("", None) else np.nan for k in new}

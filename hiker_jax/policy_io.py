@@ -104,15 +104,20 @@ def _restore(directory: str):
     """Restore an orbax StandardSave directory (nested dicts of arrays) onto this host's
     first device, whatever devices it was saved from: without a target orbax rebuilds the
     saved shardings, which fails ("Topology mismatch") for a run trained on a GPU or over
-    several devices and read on a CPU."""
+    several devices and read on a CPU. Leaves saved without a sharding (numpy arrays,
+    Python scalars) come back as numpy arrays of their saved dtype (64-bit kept)."""
     directory = os.path.abspath(directory)
     device = jax.sharding.SingleDeviceSharding(jax.local_devices()[0])
+
+    def target(m):
+        if getattr(m, "sharding", None) is not None:
+            return jax.ShapeDtypeStruct(m.shape, m.dtype, sharding=device)
+        return np.empty(m.shape, m.dtype)
+
     with ocp.StandardCheckpointer() as ckptr:
         saved = ckptr.metadata(directory)
         saved = getattr(saved, "item_metadata", saved)
-        saved = getattr(saved, "tree", saved)
-        target = jax.tree.map(lambda m: jax.ShapeDtypeStruct(m.shape, m.dtype, sharding=device), saved)
-        return ckptr.restore(directory, target)
+        return ckptr.restore(directory, jax.tree.map(target, getattr(saved, "tree", saved)))
 
 
 def is_exported(path: str) -> bool:

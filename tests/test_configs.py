@@ -39,6 +39,7 @@ def test_fig4_script_skips_the_runs_of_an_earlier_bundle_and_packs_them_with_its
     (no demonstrations made either), a finished run directory is not retrained, and the new
     bundle holds both."""
     import shutil
+    import tarfile
 
     from hiker_jax import analysis
 
@@ -56,18 +57,31 @@ def test_fig4_script_skips_the_runs_of_an_earlier_bundle_and_packs_them_with_its
     shutil.rmtree(os.path.join("runs", "fig4", "skill2_mlp_seed0"))  # a new session: only the bundle is left
     with open(os.path.join("runs", "fig4", "skill2_mlp_seed1", "train.log"), "w") as f:
         f.write("done: 10 iterations\n")
+    # a run copied back from the GPU machine (TAR=): its policy in export/, no checkpoints/
+    shutil.copytree(os.path.join(ROOT, "hiker_jax", "checkpoints", "hiker", "skill2"),
+                    os.path.join("runs", "fig4", "skill2_mlp_seed1", "export"))
+    os.makedirs(os.path.join("runs", "fig4", "skill2_mlp_seed1", "tensorboard"))
+    open(os.path.join("runs", "fig4", "skill2_mlp_seed1", "tensorboard", "events"), "w").close()
     env = {**os.environ, "BACKEND": "mujoco", "OUT": "out", "MERGE": "earlier.runs.json.gz", "EVAL_EPISODES": "1",
+           "TAR": "runs.tgz",
            "PATH": os.path.dirname(sys.executable) + os.pathsep + os.environ["PATH"]}
     done = subprocess.run(["bash", os.path.join(ROOT, "experiments", "fig4.sh"), "skill2", "0 1", "1", "mlp"],
                           env=env, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     assert "skip runs/fig4/skill2_mlp_seed0 (in earlier.runs.json.gz)" in done.stdout
     assert "skip runs/fig4/skill2_mlp_seed1 (finished)" in done.stdout and "0 to train" in done.stdout
-    # the finished run lacks its evaluation: asked for, but it kept no checkpoint (the bundled one is not asked)
-    assert "runs/fig4/skill2_mlp_seed1: no checkpoint to evaluate" in done.stdout and "seed0: no" not in done.stdout
+    # the finished run lacks its evaluation: made from its export/ (the bundled one is not asked)
+    assert os.path.isfile(os.path.join("runs", "fig4", "skill2_mlp_seed1", "skill_eval.json")), done.stdout
+    assert "skill2_mlp_seed0:" not in done.stdout
     assert not os.path.exists(os.path.join("runs", "demos"))
     bundle = os.path.join("out", "fig4_skill2.runs.json.gz")
     assert analysis.bundle_run_paths(bundle) == [os.path.join("runs", "fig4", f"skill2_mlp_seed{s}") for s in (0, 1)]
+    packed = {r["path"]: r for r in analysis.read_bundle(bundle)[1]}
+    assert packed[os.path.join("runs", "fig4", "skill2_mlp_seed1")]["end_eval"]["episodes"] == 1
+    with tarfile.open("runs.tgz") as tar:
+        names = tar.getnames()
+    assert "runs/fig4/skill2_mlp_seed1/export/policy.msgpack" in names and "runs/fig4/skill2_mlp_seed1/config.json" in names
+    assert not any("tensorboard" in n for n in names)  # checkpoints/ likewise (a trained run: too slow here)
 
 
 def test_paper_architectures_and_roman_hyperparameters():

@@ -47,6 +47,8 @@ SCRIPT = textwrap.dedent("""
                                                   state.obs_stats, state.env_state.obs)))
         if n == 2:
             loop.save_config(config, sys.argv[1]); checkpoint.Checkpointer(sys.argv[1]).save(2, state)
+            policy = (state.params["actor"], state.params["log_std"], state.net_state["actor"], state.obs_stats)
+            out["policy"] = [np.asarray(x, np.float64).ravel().tolist() for x in jax.tree.leaves(jax.device_get(policy))]
         out[n] = {"leaves": [np.asarray(x, np.float64).ravel().tolist() for x in leaves],
                   "loss": float(metrics["loss"]), "reward": float(metrics["reward_extrinsic"])}
     print("RESULT" + json.dumps(out))
@@ -73,4 +75,4 @@ def test_two_devices_equal_one_device(tmp_path):
     policy = policy_io.load_policy(str(tmp_path))
     loaded = [np.asarray(x, np.float64).ravel().tolist() for x in jax.tree.leaves(
         (policy.actor_params, policy.log_std, policy.actor_state, policy.obs_stats))]
-    assert policy.step == 2 and all(x in two["leaves"] for x in loaded)
+    assert policy.step == 2 and loaded == out["policy"] and len(loaded) > 4

@@ -312,9 +312,12 @@ def test_episode_window_reads_nan_until_the_worlds_have_played_one_episode_cap()
   assert out["success_window/2_pick_drop"] == pytest.approx(2 / 5) and out["reward_window/6_push"] == pytest.approx(9 / 5)
   window.add(*rows[0], world_decisions=47)  # 7 decisions: rows 1-3 stay (a cap of 30 with it)
   assert window.scalars(config)["success_window/2_pick_drop"] == pytest.approx(6 / 9)
-  resumed = EpisodeWindow(3, episode_cap=30)  # a resumed run's worlds are as old as before
-  resumed.add(*rows[3], world_decisions=40)
-  assert resumed.scalars(config)["success_window/2_pick_drop"] == 1.0
+  resumed = EpisodeWindow(3, episode_cap=30)  # a resumed run: old worlds, an empty window
+  resumed.add(*rows[3], world_decisions=40, decisions=10)
+  assert np.isnan(resumed.scalars(config)["success_window/2_pick_drop"])
+  for row, age in ((rows[0], 50), (rows[1], 60)):
+    resumed.add(*row, world_decisions=age, decisions=10)
+  assert resumed.scalars(config)["success_window/2_pick_drop"] == pytest.approx(6 / 7)
 
 
 def test_bc_demos_is_what_behaviour_cloning_reads():
@@ -345,18 +348,23 @@ def test_bc_demos_is_what_behaviour_cloning_reads():
 def test_rewindow_recomputes_a_short_last_interval_from_the_logged_intervals(tmp_path):
   """analysis.rewindow_run replays metrics.csv's per-interval columns through EpisodeWindow:
   rows logged as today's window logs them are unchanged, a short last interval that pushed
-  out its predecessor (logged before the fix) is recomputed, and the log is kept."""
+  out its predecessor (logged before the fix) is recomputed, an interval a resume logged again
+  counts once, a subtask without episodes (empty cells) adds nothing, and the log is kept."""
   from hiker_jax import analysis, plots
   from hiker_jax.rl import loop
 
   config = dataclasses.replace(configs.get("skill2"), subtasks=(2, 6), unroll_length=1)
   loop.save_config(config, str(tmp_path))
-  rows = [(10, [4, 0], [4, 0]), (20, [2, 1], [1, 1]), (30, [2, 3], [0, 1]), (40, [1, 1], [1, 0]), (47, [4, 0], [4, 0])]
+  rows = [(10, [4, 0], [4, 0]), (20, [2, 1], [1, 1]), (30, [2, 3], [0, 1]), (30, [2, 3], [0, 1]),
+          (40, [1, 1], [1, 0]), (47, [4, 0], [4, 0])]
+  rate = lambda s, e: "" if e == 0 else s / e
   header = "iteration,episodes/2_pick_drop,reward/2_pick_drop,success/2_pick_drop,episodes/6_push,reward/6_push,success/6_push,success_window/2_pick_drop"
-  lines = [header] + [f"{it},{e[0]},{s[0] / max(e[0], 1)},{s[0] / max(e[0], 1)},{e[1]},{s[1] / max(e[1], 1)},{s[1] / max(e[1], 1)},{w}"
-                      for (it, e, s), w in zip(rows, ["", "", 5 / 8, 2 / 5, 5 / 7])]
+  lines = [header] + [f"{it},{e[0]},{rate(s[0], e[0])},{rate(s[0], e[0])},{e[1]},{rate(s[1], e[1])},{rate(s[1], e[1])},{w}"
+                      for (it, e, s), w in zip(rows, ["", "", 5 / 8, 5 / 8, 2 / 5, 5 / 7])]
   (tmp_path / "metrics.csv").write_text("\n".join(lines) + "\n")
   assert analysis.rewindow_run(str(tmp_path), episode_cap=30) == 1
-  window = [r["success_window/2_pick_drop"] for r in plots.metrics_rows(str(tmp_path / "metrics.csv"))]
+  out = plots.metrics_rows(str(tmp_path / "metrics.csv"))
+  assert [int(r["iteration"]) for r in out] == [10, 20, 30, 40, 47]
+  window = [r["success_window/2_pick_drop"] for r in out]
   assert window[:2] == ["", ""] and [float(w) for w in window[2:]] == pytest.approx([5 / 8, 2 / 5, 6 / 9])
   assert (tmp_path / "metrics_logged.csv").read_text() == "\n".join(lines) + "\n"

@@ -249,7 +249,8 @@ class EpisodeWindow:
     Until every world has played one episode cap (`episode_cap` decisions, given with each
     interval as `world_decisions`: the worlds' age, which a resumed run carries on) they
     are NaN: before that only the short (mostly successful) episodes have ended, so a
-    BC-started run would read ~100 % (a skill 2 fine-tune: 96-100 %, 45-50 % after)."""
+    BC-started run would read ~100 % (a skill 2 fine-tune: 96-100 %, 45-50 % after). A
+    resumed run's window starts empty: NaN again until its intervals span one cap."""
 
     def __init__(self, intervals: int, episode_cap: int = 0):
         self.intervals = max(1, int(intervals))
@@ -279,8 +280,11 @@ class EpisodeWindow:
     def scalars(self, config) -> dict[str, float]:
         episodes, returns, successes = (sum(r[i] for r in self._rows) for i in range(3))
         out, nan = {}, float("nan")
-        if self.world_decisions is not None and self.world_decisions < self.episode_cap:
-            episodes = np.zeros_like(episodes)  # not yet one episode cap since the worlds started
+        spans = [r[3] for r in self._rows]
+        if ((self.world_decisions is not None and self.world_decisions < self.episode_cap)
+                or (self.episode_cap > 0 and None not in spans and sum(spans) < self.episode_cap)):
+            # not yet one episode cap since the worlds started, or since a resume emptied the window
+            episodes = np.zeros_like(episodes)
         for i, s in enumerate(config.subtasks):
             name = f"{s}_{SUBTASK_NAMES[s]}"
             out[f"reward_window/{name}"] = float(returns[i] / episodes[i]) if episodes[i] > 0 else nan
