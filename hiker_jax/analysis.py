@@ -110,7 +110,7 @@ def rewindow_run(path: str, episode_cap: Optional[int] = None) -> int:
     import csv
     import types
 
-    from hiker_jax.rl.loop import EpisodeWindow
+    from hiker_jax.rl.loop import EpisodeWindow, logged_intervals
 
     file = os.path.join(path, "metrics.csv")
     if not os.path.isfile(file):
@@ -119,26 +119,18 @@ def rewindow_run(path: str, episode_cap: Optional[int] = None) -> int:
     if not rows or "iteration" not in rows[0]:
         raise ValueError(f"{path}: metrics.csv has no iteration column to recompute from")
     config = load_run(path).config
-    cap = episode_cap or (2400 if config.get("mixing") else 800)
-    unroll, every = config["unroll_length"], config["log_every_iterations"]
-    later = [int(float(r["iteration"])) for r in rows]
-    rows = [r for i, r in enumerate(rows) if all(it > later[i] for it in later[i + 1:])]
+    window = EpisodeWindow(1, episode_cap or (2400 if config.get("mixing") else 800))
     names = [k[len("episodes/"):] for k in rows[0] if k.startswith("episodes/")]
-    window = EpisodeWindow(1, cap)
     subtasks = types.SimpleNamespace(subtasks=[int(n.split("_")[0]) for n in names])
-    changed, previous = 0, None
-    for row in rows:
-        value = lambda key: float(row[key]) if row.get(key) not in ("", None, "nan") else 0.0
-        episodes = np.array([value(f"episodes/{n}") for n in names])
-        iteration = int(float(row["iteration"]))
-        span = iteration - previous if previous is not None else min(iteration, every)
-        window.add(episodes, episodes * [value(f"reward/{n}") for n in names],
-                   episodes * [value(f"success/{n}") for n in names], iteration * unroll, span * unroll)
-        previous = iteration
+    changed, kept_rows = 0, []
+    for row, interval in logged_intervals(rows, names, config["unroll_length"], config["log_every_iterations"]):
+        window.add(*interval)
         new = {k: v for k, v in window.scalars(subtasks).items() if k in row}
         logged = {k: float(row[k]) if row[k] not in ("", None) else np.nan for k in new}
         changed += any(not np.isclose(logged[k], v, rtol=1e-5, equal_nan=True) for k, v in new.items())
         row.update({k: "" if np.isnan(v) else repr(v) for k, v in new.items()})
+        kept_rows.append(row)
+    rows = kept_rows
     if not os.path.exists(kept := os.path.join(path, "metrics_logged.csv")):
         os.replace(file, kept)
     with open(file, "w", newline="") as f:

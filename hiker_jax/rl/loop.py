@@ -250,7 +250,8 @@ class EpisodeWindow:
     interval as `world_decisions`: the worlds' age, which a resumed run carries on) they
     are NaN: before that only the short (mostly successful) episodes have ended, so a
     BC-started run would read ~100 % (a skill 2 fine-tune: 96-100 %, 45-50 % after). A
-    resumed run's window starts empty: NaN again until its intervals span one cap."""
+    resumed run refills it from its metrics.csv (`logged_intervals`); without one it reads
+    NaN again until its intervals span one cap."""
 
     def __init__(self, intervals: int, episode_cap: int = 0):
         self.intervals = max(1, int(intervals))
@@ -293,6 +294,42 @@ class EpisodeWindow:
         out["reward_window/mean"] = float(returns.sum() / total) if total > 0 else nan
         out["success_window/mean"] = float(successes.sum() / total) if total > 0 else nan
         return out
+
+
+def logged_intervals(rows: list[dict], names: list[str], unroll_length: int, log_every_iterations: int):
+    """EpisodeWindow.add's arguments (episodes, returns, successes, world_decisions, decisions)
+    of each metrics.csv row (dicts of strings), with the row, from its per-interval columns
+    (episodes/NAME, reward/NAME: mean return, success/NAME: rate; empty: no episode): how a
+    resumed run refills its window and `analysis.rewindow_run` replays a log. A row a resume
+    logged again (after a crash) counts once, the later one; a first row after a gap (a log
+    that starts late) spans one log interval."""
+    its = [int(float(r["iteration"])) for r in rows]
+    previous = None
+    for i, row in enumerate(rows):
+        if any(later <= its[i] for later in its[i + 1:]):
+            continue  # logged again later
+        value = lambda key: float(row[key]) if row.get(key) not in ("", None, "nan") else 0.0
+        episodes = np.array([value(f"episodes/{n}") for n in names])
+        span = its[i] - previous if previous is not None else min(its[i], log_every_iterations)
+        previous = its[i]
+        yield row, (episodes, episodes * [value(f"reward/{n}") for n in names],
+                    episodes * [value(f"success/{n}") for n in names], its[i] * unroll_length, span * unroll_length)
+
+
+def _refilled_window(window: EpisodeWindow, run_dir: str, config, start: int) -> EpisodeWindow:
+    """A resumed run's window refilled from its metrics.csv up to the checkpoint's iteration,
+    so that its windowed columns are those of the uninterrupted run."""
+    import csv
+
+    path = os.path.join(run_dir, "metrics.csv")
+    if not os.path.isfile(path):
+        return window
+    with open(path, newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r.get("iteration") and int(float(r["iteration"])) <= start]
+    names = [f"{s}_{SUBTASK_NAMES[s]}" for s in config.subtasks]
+    for _, interval in logged_intervals(rows, names, config.unroll_length, config.log_every_iterations):
+        window.add(*interval)
+    return window
 
 
 def _scalars(config, history_sums: dict, count: int, window: Optional[EpisodeWindow] = None,
@@ -415,6 +452,8 @@ def train(
     started = time.perf_counter()
     cap = getattr(env, "max_steps", 0) or 0  # episode cap, decisions (lab: 800 / 2400)
     window = EpisodeWindow(math.ceil(cap / (config.unroll_length * config.log_every_iterations)), cap)
+    if resume:
+        window = _refilled_window(window, run_dir, config, start)
     try:
         for it in range(start, total_iterations):
             state, metrics = iteration(state, demos_device)
