@@ -104,7 +104,7 @@ def rewindow_run(path: str, episode_cap: Optional[int] = None) -> int:
     ones (episodes/, reward/, success/) with today's EpisodeWindow, which keeps a short last
     interval's predecessor (runs logged before 2026-12-25 read high at a short last interval:
     2,048 worlds, 157 iterations). A never-resumed run's other rows come out as logged; rows
-    a resume logged again (after a crash) count once, the later one. The file as logged is
+    a resume logged again (after a crash) count once, the later one, and only it is kept. The file as logged is
     kept as metrics_logged.csv. episode_cap: the env's cap in decisions (default the lab's,
     envs/lab/config.py: 2,400 for a planner, 800 for a skill). Returns the rows changed."""
     import csv

@@ -368,3 +368,23 @@ def test_rewindow_recomputes_a_short_last_interval_from_the_logged_intervals(tmp
   window = [r["success_window/2_pick_drop"] for r in out]
   assert window[:2] == ["", ""] and [float(w) for w in window[2:]] == pytest.approx([5 / 8, 2 / 5, 6 / 9])
   assert (tmp_path / "metrics_logged.csv").read_text() == "\n".join(lines) + "\n"
+
+
+def test_a_resumed_run_refills_its_window_from_the_log_up_to_its_checkpoint(tmp_path):
+  """After a crash at iteration 45 with the last checkpoint at 30, the resumed run's window
+  holds the logged intervals up to 30 (not the rows 40 logged after it), as the uninterrupted
+  run's window did at 30."""
+  from hiker_jax.rl import loop
+
+  config = dataclasses.replace(configs.get("skill2"), subtasks=(2, 6), unroll_length=1, log_every_iterations=10)
+  rows = [(10, [4, 0], [4, 0]), (20, [2, 1], [1, 1]), (30, [2, 3], [0, 1]), (40, [1, 1], [1, 0])]
+  lines = ["iteration,episodes/2_pick_drop,reward/2_pick_drop,success/2_pick_drop,episodes/6_push,reward/6_push,success/6_push"]
+  lines += [f"{it},{e[0]},{s[0] / e[0] if e[0] else ''},{s[0] / e[0] if e[0] else ''},{e[1]},{s[1] / e[1] if e[1] else ''},"
+            f"{s[1] / e[1] if e[1] else ''}" for it, e, s in rows]
+  (tmp_path / "metrics.csv").write_text("\n".join(lines) + "\n")
+  refilled = loop._refilled_window(loop.EpisodeWindow(3, 30), str(tmp_path), config, start=30)
+  whole = loop.EpisodeWindow(3, 30)
+  for it, e, s in rows[:3]:
+    whole.add(e, s, s, world_decisions=it, decisions=10)
+  assert refilled.scalars(config) == whole.scalars(config)
+  assert refilled.scalars(config)["success_window/2_pick_drop"] == pytest.approx(5 / 8)

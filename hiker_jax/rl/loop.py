@@ -250,8 +250,9 @@ class EpisodeWindow:
     interval as `world_decisions`: the worlds' age, which a resumed run carries on) they
     are NaN: before that only the short (mostly successful) episodes have ended, so a
     BC-started run would read ~100 % (a skill 2 fine-tune: 96-100 %, 45-50 % after). A
-    resumed run refills it from its metrics.csv (`logged_intervals`); without one it reads
-    NaN again until its intervals span one cap."""
+    resumed run refills it from its metrics.csv (`logged_intervals`); without one (or one
+    from before its iteration column, or on processes other than 0) it reads NaN again
+    until its intervals span one cap."""
 
     def __init__(self, intervals: int, episode_cap: int = 0):
         self.intervals = max(1, int(intervals))
@@ -304,21 +305,30 @@ def logged_intervals(rows: list[dict], names: list[str], unroll_length: int, log
     logged again (after a crash) counts once, the later one; a first row after a gap (a log
     that starts late) spans one log interval."""
     its = [int(float(r["iteration"])) for r in rows]
+    last, later = [], float("inf")  # last[i]: no later row logged iteration its[i] or before it again
+    for it in reversed(its):
+        last.append(it < later)
+        later = min(later, it)
+    last.reverse()
     previous = None
     for i, row in enumerate(rows):
-        if any(later <= its[i] for later in its[i + 1:]):
-            continue  # logged again later
+        if not last[i]:
+            continue
         value = lambda key: float(row[key]) if row.get(key) not in ("", None, "nan") else 0.0
         episodes = np.array([value(f"episodes/{n}") for n in names])
         span = its[i] - previous if previous is not None else min(its[i], log_every_iterations)
         previous = its[i]
         yield row, (episodes, episodes * [value(f"reward/{n}") for n in names],
-                    episodes * [value(f"success/{n}") for n in names], its[i] * unroll_length, span * unroll_length)
+                    np.rint(episodes * [value(f"success/{n}") for n in names]), its[i] * unroll_length,
+                    span * unroll_length)
 
 
 def _refilled_window(window: EpisodeWindow, run_dir: str, config, start: int) -> EpisodeWindow:
     """A resumed run's window refilled from its metrics.csv up to the checkpoint's iteration,
-    so that its windowed columns are those of the uninterrupted run."""
+    so that its windowed columns are those of the uninterrupted run (up to rounding of the
+    return sums; exactly so where the checkpoint fell on a logged row, as with
+    checkpoint_every_iterations a multiple of log_every_iterations or a max_minutes stop:
+    the part of an interval before a checkpoint between rows was never logged)."""
     import csv
 
     path = os.path.join(run_dir, "metrics.csv")
