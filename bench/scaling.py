@@ -35,7 +35,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import math
 import os
 import platform
 import sys
@@ -124,7 +123,7 @@ def measure_time_to_success(config, env, demos, num_envs: int, n_devices: int, t
     if config.bc_pretrain_steps > 0 and demos_device is not None:
         state, _ = parallel.compile_pretrain(trainer, mesh)(state, demos_device)
     cap = getattr(env, "max_steps", 0) or 0
-    window = EpisodeWindow(math.ceil(cap / (config.unroll_length * config.log_every_iterations)), cap)
+    window = EpisodeWindow(cap)
     sums, count, success, first_s, reached = {}, 0, float("nan"), None, False
     curve = []
     it = 0

@@ -119,7 +119,7 @@ def rewindow_run(path: str, episode_cap: Optional[int] = None) -> int:
     if not rows or "iteration" not in rows[0]:
         raise ValueError(f"{path}: metrics.csv has no iteration column to recompute from")
     config = load_run(path).config
-    window = EpisodeWindow(1, episode_cap or (2400 if config.get("mixing") else 800))
+    window = EpisodeWindow(episode_cap or (2400 if config.get("mixing") else 800))
     names = [k[len("episodes/"):] for k in rows[0] if k.startswith("episodes/")]
     subtasks = types.SimpleNamespace(subtasks=[int(n.split("_")[0]) for n in names])
     changed, kept_rows = 0, []

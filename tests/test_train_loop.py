@@ -297,7 +297,7 @@ def test_episode_window_reads_nan_until_the_worlds_have_played_one_episode_cap()
   from hiker_jax.rl.loop import EpisodeWindow
 
   config = dataclasses.replace(configs.get("skill2"), subtasks=(2, 6))
-  window = EpisodeWindow(3, episode_cap=30)
+  window = EpisodeWindow(episode_cap=30)
   rows = [([4, 0], [40.0, 0.0], [4, 0]), ([2, 1], [10.0, 5.0], [1, 1]), ([2, 3], [6.0, 3.0], [0, 1]),
           ([1, 1], [1.0, 1.0], [1, 0])]
   window.add(*rows[0], world_decisions=10)
@@ -312,7 +312,7 @@ def test_episode_window_reads_nan_until_the_worlds_have_played_one_episode_cap()
   assert out["success_window/2_pick_drop"] == pytest.approx(2 / 5) and out["reward_window/6_push"] == pytest.approx(9 / 5)
   window.add(*rows[0], world_decisions=47)  # 7 decisions: rows 1-3 stay (a cap of 30 with it)
   assert window.scalars(config)["success_window/2_pick_drop"] == pytest.approx(6 / 9)
-  resumed = EpisodeWindow(3, episode_cap=30)  # a resumed run: old worlds, an empty window
+  resumed = EpisodeWindow(episode_cap=30)  # a resumed run: old worlds, an empty window
   resumed.add(*rows[3], world_decisions=40, decisions=10)
   assert np.isnan(resumed.scalars(config)["success_window/2_pick_drop"])
   for row, age in ((rows[0], 50), (rows[1], 60)):
@@ -382,8 +382,8 @@ def test_a_resumed_run_refills_its_window_from_the_log_up_to_its_checkpoint(tmp_
   lines += [f"{it},{e[0]},{s[0] / e[0] if e[0] else ''},{s[0] / e[0] if e[0] else ''},{e[1]},{s[1] / e[1] if e[1] else ''},"
             f"{s[1] / e[1] if e[1] else ''}" for it, e, s in rows]
   (tmp_path / "metrics.csv").write_text("\n".join(lines) + "\n")
-  refilled = loop._refilled_window(loop.EpisodeWindow(3, 30), str(tmp_path), config, start=30)
-  whole = loop.EpisodeWindow(3, 30)
+  refilled = loop._refilled_window(loop.EpisodeWindow(30), str(tmp_path), config, start=30)
+  whole = loop.EpisodeWindow(30)
   for it, e, s in rows[:3]:
     whole.add(e, s, s, world_decisions=it, decisions=10)
   assert refilled.scalars(config) == whole.scalars(config)

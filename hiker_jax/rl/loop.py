@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import os
 import time
 import typing
@@ -240,7 +239,7 @@ def _write_pretrain_curve(run_dir: str, losses: np.ndarray) -> None:
 
 class EpisodeWindow:
     """Per-subtask episode sums over the last log intervals that together span at least one
-    episode cap of decisions (`intervals` of them where the cap is not known).
+    episode cap of decisions (the last interval alone where the cap or the spans are unknown).
 
     All worlds start together, so episodes that run to the time cap end in waves (every
     max_steps / unroll_length iterations) and one interval's success rate swings between
@@ -254,8 +253,7 @@ class EpisodeWindow:
     from before its iteration column, or on processes other than 0) it reads NaN again
     until its intervals span one cap."""
 
-    def __init__(self, intervals: int, episode_cap: int = 0):
-        self.intervals = max(1, int(intervals))
+    def __init__(self, episode_cap: int = 0):
         self.episode_cap = int(episode_cap)
         self.world_decisions: Optional[int] = None
         self._rows: list = []
@@ -276,7 +274,7 @@ class EpisodeWindow:
             while len(self._rows) > 1 and sum(spans[1:]) >= self.episode_cap:
                 self._rows.pop(0); spans.pop(0)
         else:
-            self._rows = self._rows[-self.intervals:]
+            self._rows = self._rows[-1:]
         self.world_decisions = world_decisions
 
     def scalars(self, config) -> dict[str, float]:
@@ -461,7 +459,7 @@ def train(
             + (f" MJX physics at matmul precision {precision!r}." if precision else ""))
     started = time.perf_counter()
     cap = getattr(env, "max_steps", 0) or 0  # episode cap, decisions (lab: 800 / 2400)
-    window = EpisodeWindow(math.ceil(cap / (config.unroll_length * config.log_every_iterations)), cap)
+    window = EpisodeWindow(cap)
     if resume:
         window = _refilled_window(window, run_dir, config, start)
     try:
