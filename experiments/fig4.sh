@@ -90,8 +90,10 @@ fi
 mkdir -p "$out"
 if [ -n "${TAR:-}" ]; then  # every run that has a checkpoint and no export yet (this call's or an earlier's)
   for r in $runs; do
-    [ -d "$r/checkpoints" ] && [ ! -f "$r/export/policy.msgpack" ] && python3 -m hiker_jax.policy_io --run "$r" --out "$r/export" > "$r/export.log" 2>&1
-    [ -d "$r/checkpoints" ] && [ ! -f "$r/export/policy.msgpack" ] && { echo "$r: export failed ($r/export.log); no tar written"; exit 1; }
+    if [ -d "$r/checkpoints" ] && [ ! -f "$r/export/policy.msgpack" ]; then
+      python3 -m hiker_jax.policy_io --run "$r" --out "$r/export" > "$r/export.log" 2>&1 && [ -f "$r/export/policy.msgpack" ] ||
+        { echo "$r: export failed ($r/export.log); no tar written"; exit 1; }
+    fi
   done
   tar czf "$TAR" --exclude=checkpoints --exclude=tensorboard $(for r in $runs; do [ -d "$r" ] && echo "$r"; done) && echo "wrote $TAR"
 fi

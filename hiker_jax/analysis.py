@@ -106,10 +106,11 @@ def rewindow_run(path: str, episode_cap: Optional[int] = None) -> int:
     2,048 worlds, 157 iterations). A never-resumed run's other rows come out as logged; rows
     a resume logged again (after a crash) count once, the later one, and only it is kept. The file as logged is
     kept as metrics_logged.csv. episode_cap: the env's cap in decisions (default the lab's,
-    envs/lab/config.py: 2,400 for a planner, 800 for a skill). Returns the rows changed."""
+    LabTiming: 2,400 for a planner, 800 for a skill). Returns the rows changed."""
     import csv
     import types
 
+    from envs.lab.config import LabTiming
     from hiker_jax.rl.loop import EpisodeWindow, logged_intervals
 
     file = os.path.join(path, "metrics.csv")
@@ -119,7 +120,8 @@ def rewindow_run(path: str, episode_cap: Optional[int] = None) -> int:
     if not rows or "iteration" not in rows[0]:
         raise ValueError(f"{path}: metrics.csv has no iteration column to recompute from")
     config = load_run(path).config
-    window = EpisodeWindow(episode_cap or (2400 if config.get("mixing") else 800))
+    timing = LabTiming()
+    window = EpisodeWindow(episode_cap or (timing.long_steps if config.get("mixing") else timing.skill_steps))
     names = [k[len("episodes/"):] for k in rows[0] if k.startswith("episodes/")]
     subtasks = types.SimpleNamespace(subtasks=[int(n.split("_")[0]) for n in names])
     changed, kept_rows = 0, []
