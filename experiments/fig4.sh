@@ -3,28 +3,28 @@
 # the same number of env steps (ENV_STEPS) with a wall-clock guard (MINUTES per run).
 # Variants: names after the chain in `python train.py --list` (dykan_0.2 dykan_0.1
 # dykan_0.05 dykan_no_dyt kan_frozen kan_qr kan_qr_pivot kan_qr_trainbase mlp multi_critic
-# mlp_dyt). Runs land in $RUNS_ROOT/<chain>_<variant>_seed<seed>/ (RUNS_ROOT default
-# runs/fig4; another root keeps runs of another ENV_STEPS apart) (metrics.csv, curves); at
-# the end their curves are packed into $OUT/fig4_<chain>.runs.json.gz (hiker_jax.analysis.
-# pack_runs), which notebooks/03_training_curves groups by method and seed.
-#   bash experiments/fig4.sh skill1 "0 1 2" 7 dykan_0.1 mlp      (GPU machine: MJX)
+# mlp_dyt). Runs land in $RUNS_ROOT/<chain>_<variant>_seed<seed>/ (default runs/fig4; another
+# root for another ENV_STEPS) (metrics.csv, curves); at the end their curves are packed into
+# $OUT/fig4_<chain>.runs.json.gz (analysis.pack_runs; notebooks/03_training_curves).
+#   bash experiments/fig4.sh skill1 "0" 8.5 dykan_0.1 mlp          (GPU machine: MJX)
 #   BACKEND=mujoco bash experiments/fig4.sh skill2 "0 1 2" 30 all  (a CPU: C MuJoCo)
 # On a GPU (BACKEND=mjx, the default when jax sees one) the runs of one call go side by side
 # (JOBS, default all), 2,048 worlds each, ENV_STEPS default 3.2 M; three seeds x 11 variants
-# x 2 chains is 66 runs, two per ~10-minute call. On a CPU (BACKEND=mujoco) JOBS=2 runs at
-# a time, 128 worlds each (C MuJoCo runs ~4,000 env steps/s there on 2 cores, faster than at
-# 512), ENV_STEPS default 0.6 M. A run that already finished (its train.log has train.py's
-# "done:" line) is skipped, so the same command resumes a cut sweep. MERGE=BUNDLE (an earlier
-# call's .runs.json.gz, e.g. one kept under results/) carries a sweep over sessions: its runs
+# x 2 chains is 66 runs, two per 10-minute call (three fill an H200, at 100 %, past 10 min).
+# On a CPU (BACKEND=mujoco) JOBS=2 at a time, 128 worlds each (C MuJoCo: ~4,000 env steps/s
+# on 2 cores, more than at 512), ENV_STEPS default 0.6 M. A finished run (train.py's "done:"
+# in its train.log) is skipped, so the same command resumes a cut sweep. MERGE=BUNDLE (an
+# earlier call's .runs.json.gz, e.g. under results/) carries a sweep over sessions: its runs
 # are skipped too and packed with the new ones. EVAL_EPISODES=N (default 100 on a GPU, 0 on a
 # CPU) then plays each run's last checkpoint deterministically, N episodes per manipulation
 # at 0.5 cm (hiker_jax.skill_eval, RUN/skill_eval.json, packed too): at 2,048 worlds 3.2 M env
 # steps are ~2 episode caps a world, so the windowed curve's end is still the start's transient.
 # EVAL_BACKEND (default BACKEND) evaluates elsewhere: runs trained on the GPU machine, copied
 # here, BACKEND=mjx EVAL_BACKEND=mujoco JOBS=2 on a CPU packs them with C MuJoCo evaluations.
-# TAR=FILE (for that copy): each new run's last checkpoint exported to RUN/export (float32, the
-# same policy), then the runs without checkpoints/ and tensorboard/ (whole training states,
-# 11-18 MB a run at 2,048 worlds) in one tar.gz; a run without checkpoints/ is evaluated from export/.
+# TAR=FILE (for that copy): each run's last checkpoint exported to RUN/export (float32, the same
+# policy), the runs without checkpoints/, tensorboard/ (training states, 11-18 MB a run at 2,048
+# worlds) in one tar.gz, rewritten after each run (a call cut at its time limit keeps the finished
+# ones); a run without checkpoints/ is evaluated from export/.
 set -uo pipefail
 chain="$1"; seeds="$2"; minutes="$3"; shift 3
 variants="$*"
@@ -71,6 +71,7 @@ one_run() {  # RUN_DIR: train it (its log in RUN_DIR/train.log, with the wall ti
   python3 train.py --config "$name" --seed "$seed" --out "$run" --no-progress --set $common > "$run.log" 2>&1
   echo "wall_s $((SECONDS - start))" >> "$run.log"; mv "$run.log" "$run/train.log"
   echo "$run: $(grep -c . "$run/metrics.csv" 2>/dev/null) rows, $((SECONDS - start)) s"
+  [ -z "${TAR:-}" ] || { export_run "$run" && tar_finished; }
 }
 eval_run() {  # RUN_DIR: its last checkpoint's deterministic success (RUN_DIR/skill_eval.{json,log})
   local policy="$1"; [ -d "$1/checkpoints" ] || policy="$1/export"
@@ -79,8 +80,17 @@ eval_run() {  # RUN_DIR: its last checkpoint's deterministic success (RUN_DIR/sk
     --json "$1/skill_eval.json" > "$1/skill_eval.log" 2>&1 || { echo "$1: evaluation failed (skill_eval.log)"; return; }
   echo "$1: $(grep -A1 '^noise_cm' "$1/skill_eval.log" | tr -s ' ' | tr '\n' ' ')"
 }
+export_run() {  # RUN_DIR: its last checkpoint as RUN_DIR/export (for TAR), unless made already
+  [ -d "$1/checkpoints" ] && [ ! -f "$1/export/policy.msgpack" ] || return 0
+  python3 -m hiker_jax.policy_io --run "$1" --out "$1/export" > "$1/export.log" 2>&1 && [ -f "$1/export/policy.msgpack" ] ||
+    { echo "$1: export failed ($1/export.log)"; return 1; }
+}
+tar_finished() {  # after each run: the exported runs in $TAR, so that a call cut by a time limit still leaves them
+  local part="$TAR.$$.part" ready=$(for r in $runs; do [ -f "$r/export/policy.msgpack" ] && echo "$r"; done)
+  [ -n "$ready" ] && tar czf "$part" --exclude=checkpoints --exclude=tensorboard $ready && mv -f "$part" "$TAR"
+}
 eval_backend="${EVAL_BACKEND:-$backend}"
-export -f one_run eval_run; export common backend eval_episodes eval_backend
+export -f one_run eval_run export_run tar_finished; export common backend eval_episodes eval_backend runs TAR
 [ "$n" -gt 0 ] && echo $todo | tr ' ' '\n' | xargs -P "$jobs" -I{} bash -c 'one_run {}'
 if [ "$eval_episodes" -gt 0 ] && [ -n "$todo$evals" ]; then
   ne=$(echo $todo $evals | wc -w); [ "$backend" = mjx ] && jobs="${JOBS:-$ne}" &&
@@ -88,13 +98,8 @@ if [ "$eval_episodes" -gt 0 ] && [ -n "$todo$evals" ]; then
   echo $todo $evals | tr ' ' '\n' | xargs -P "$jobs" -I{} bash -c 'eval_run {}'
 fi
 mkdir -p "$out"
-if [ -n "${TAR:-}" ]; then  # every run that has a checkpoint and no export yet (this call's or an earlier's)
-  for r in $runs; do
-    if [ -d "$r/checkpoints" ] && [ ! -f "$r/export/policy.msgpack" ]; then
-      python3 -m hiker_jax.policy_io --run "$r" --out "$r/export" > "$r/export.log" 2>&1 && [ -f "$r/export/policy.msgpack" ] ||
-        { echo "$r: export failed ($r/export.log); no tar written"; exit 1; }
-    fi
-  done
+if [ -n "${TAR:-}" ]; then  # every run with a checkpoint exported (this call's or an earlier's), all runs tarred
+  for r in $runs; do export_run "$r" || { echo "no tar written"; exit 1; }; done
   tar czf "$TAR" --exclude=checkpoints --exclude=tensorboard $(for r in $runs; do [ -d "$r" ] && echo "$r"; done) && echo "wrote $TAR"
 fi
 python3 -c "import sys; from hiker_jax import analysis; analysis.pack_runs(sys.argv[4:], sys.argv[1], note=sys.argv[2], merge=sys.argv[3].split())" \

@@ -84,6 +84,42 @@ def test_fig4_script_skips_the_runs_of_an_earlier_bundle_and_packs_them_with_its
     assert not any("tensorboard" in n for n in names)  # checkpoints/ likewise (a trained run: too slow here)
 
 
+
+def test_fig4_script_tars_each_run_as_it_finishes(tmp_path, monkeypatch):
+    """TAR=FILE is rewritten after each run, so a call killed at the device's time limit still
+    returns the runs finished before it. train.py here is a stand-in that leaves a GPU run's
+    files (export/, metrics, config) and lists the tar as it stands when its run starts."""
+    import tarfile
+
+    shipped = os.path.join(ROOT, "results", "h100-2026-12-12", "skill2")
+    monkeypatch.chdir(tmp_path)
+    os.makedirs(os.path.join("runs", "demos"))
+    open(os.path.join("runs", "demos", "chain2_200.npz"), "w").close()
+    with open("train.py", "w") as f:
+        f.write(f"""import json, os, shutil, sys, tarfile
+run, seed = sys.argv[sys.argv.index("--out") + 1], int(sys.argv[sys.argv.index("--seed") + 1])
+if os.path.exists("runs.tgz"):
+    print("tar before this run:", " ".join(tarfile.open("runs.tgz").getnames()))
+shutil.copytree({os.path.join(ROOT, "hiker_jax", "checkpoints", "hiker", "skill2")!r}, os.path.join(run, "export"))
+shutil.copy({os.path.join(shipped, "metrics.csv.gz")!r}, run)
+config = {{**json.load(open({os.path.join(shipped, "config.json")!r})), "seed": seed}}
+json.dump(config, open(os.path.join(run, "config.json"), "w"))
+print("done: a stand-in run")
+""")
+    env = {**os.environ, "BACKEND": "mujoco", "OUT": "out", "EVAL_EPISODES": "0", "JOBS": "1", "TAR": "runs.tgz",
+           "PATH": os.path.dirname(sys.executable) + os.pathsep + os.environ["PATH"]}
+    done = subprocess.run(["bash", os.path.join(ROOT, "experiments", "fig4.sh"), "skill2", "0 1", "1", "mlp"],
+                          env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    with open(os.path.join("runs", "fig4", "skill2_mlp_seed1", "train.log")) as f:
+        before_second = f.read()
+    assert "runs/fig4/skill2_mlp_seed0/export/policy.msgpack" in before_second, before_second
+    assert "skill2_mlp_seed1" not in before_second.split("tar before this run:")[1].split("\n")[0]
+    with tarfile.open("runs.tgz") as tar:
+        names = tar.getnames()
+    assert all(f"runs/fig4/skill2_mlp_seed{s}/export/policy.msgpack" in names for s in (0, 1))
+    assert not [n for n in os.listdir(".") if n.endswith(".part")]
+
 def test_paper_architectures_and_roman_hyperparameters():
     hiker = configs.get("skill1")
     assert (hiker.actor_network, hiker.critic_network, hiker.hidden) == ("dykan", "dykan", (16, 16, 16))
