@@ -202,14 +202,16 @@ def test_local_and_dense_gradients_agree_and_need_no_scatter(layer_vars):
 def test_window_stops_at_max_basis_with_log_and_finite_outputs(layer_vars, caplog):
     huge = with_gamma(layer_vars, [50.0, 1.0, 1.0])
     update = jit_update
+    # no host callback in the update's program (jax's persistent cache skips those): the host warns
+    assert "callback" not in update.lower(huge, 0).as_text()
     with caplog.at_level(logging.WARNING, logger="hiker_jax.nn.dykan"):
         saturated = update(huge, 0)
-        jax.effects_barrier()
-        assert "reached max_basis=40" in caplog.text and "clamped" in caplog.text
+        assert not caplog.text
+        assert dykan.warn_newly_saturated(grid_stats(huge), grid_stats(saturated)) == [""]
+        assert "<root>: the grid window reached max_basis" in caplog.text and "clamped" in caplog.text
         caplog.clear()
         again = update(saturated, 1)  # already saturated: no second message
-        jax.effects_barrier()
-        assert "max_basis" not in caplog.text
+        assert dykan.warn_newly_saturated(grid_stats(saturated), grid_stats(again)) == [] and not caplog.text
     grid = again["grid"]
     assert (int(grid["lo"]), int(grid["hi"]), int(grid["saturated"])) == (0, MAX_BASIS, 1)
     assert int(grid_stats(again)["saturated"]) == 1

@@ -124,6 +124,27 @@ def test_behaviour_cloning_start_fits_the_demonstrations(tmp_path):
     assert losses[-20:].mean() < 0.5 * losses[:20].mean()
 
 
+def test_a_saturated_dykan_window_is_warned_of_once_a_layer(tmp_path, caplog):
+    """max_basis at the initial window: the first update saturates every DyKAN layer; the loop
+    warns once a layer (on the host: the compiled iteration has no callback to cache around)."""
+    import logging
+
+    from toy_env import toy_setup
+    from hiker_jax.nn import dykan
+    from hiker_jax.rl.loop import train
+
+    env, demos = toy_setup()
+    fields = dykan.DyKAN.__dataclass_fields__
+    lo, hi, _ = dykan.initial_window(fields["grid_range"].default, 0.1, fields["order"].default, 1000)
+    config = small_config("skill1", hidden=(8,), grid_step=0.1, max_basis=int(hi - lo), bc_pretrain_steps=0)
+    agent = actor_critic.build(config, env.observation_size, env.action_size, total_iterations=4)
+    with caplog.at_level(logging.WARNING, logger="hiker_jax.nn.dykan"):
+        result = train(config, str(tmp_path / "run"), env=env, demos=demos, agent=agent, progress=False, say=lambda m: None)
+    layers = [f"{role}/layer_{i}" for role in ("actor", "critic_e", "critic_i") for i in (0, 1)]
+    warned = [r.getMessage().split(":")[0] for r in caplog.records]
+    assert sorted(warned) == sorted(f"DyKAN layer {layer}" for layer in layers)  # once each, 4 iterations
+    assert all(result.history[-1][f"{layer}/saturated"] == 1 for layer in layers)
+
 def _warmup_setup(env):
     """The tiny DyKAN set-up (config, agent) the next two tests share (one xdist worker,
     one trainer: compile_trainer's cache compiles its iteration once)."""

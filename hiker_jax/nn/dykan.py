@@ -26,7 +26,8 @@ Variable collections:
   hit the buffer's end), ``order``; float32 ``grid_start`` (first knot), ``grid_step``.
 
 ``update_grid(variables, step)`` runs Algorithm 1 on every DyKAN layer in ``variables``;
-``grid_stats(variables)`` gives scalars for the training log.
+``grid_stats(variables)`` gives scalars for the training log, ``warn_newly_saturated`` warns
+(on the host) of a layer whose window reached the buffer's end between two of them.
 
 Without DyT (``use_dyt=False``, the paper's "DyKAN without DyT" ablation) there is no
 bound to read, so the layer keeps its initial grid range ``grid_range`` and clamps its
@@ -329,15 +330,37 @@ def _layer_paths(grid, prefix=()):
 
 
 
-def _log_saturation(name, lower, upper, max_basis):
-    logger.warning(
-        "DyKAN layer %s: the grid window reached max_basis=%d; it stops growing and inputs "
-        "beyond [%.4g, %.4g] are clamped (raise max_basis or grid_step to allow more)",
-        name or "<root>", max_basis, float(np.min(lower)), float(np.max(upper)),
-    )
+def warn_newly_saturated(before: Mapping, after: Mapping) -> list[str]:
+    """Host side of the window's limit: the one-time warning, on this module's logger, for
+    each layer whose ``saturated`` stat is set in ``after`` and not in ``before``.
+
+    Args:
+      before, after: two ``grid_stats`` readings (keys "<layer path>/saturated" and its
+        "grid_lower" / "grid_upper"; any prefix, e.g. a training iteration's metrics with
+        "actor/"), host or device values.
+
+    Returns the paths of the layers warned about. The update itself stays pure, with no host
+    callback in its program, so that jax's persistent compilation cache can keep the
+    programs it is part of (it skips programs with host callbacks).
+    """
+    newly = []
+    for key, value in after.items():
+        if not (key == "saturated" or key.endswith("/saturated")):
+            continue
+        if not np.any(np.asarray(value) > 0) or np.any(np.asarray(before.get(key, 0)) > 0):
+            continue
+        path = key[: -len("saturated")].rstrip("/")
+        prefix = key[: -len("saturated")]
+        logger.warning(
+            "DyKAN layer %s: the grid window reached max_basis; it stops growing and inputs "
+            "beyond [%.4g, %.4g] are clamped (raise max_basis or grid_step to allow more)",
+            path or "<root>", float(np.min(after[prefix + "grid_lower"])), float(np.max(after[prefix + "grid_upper"])),
+        )
+        newly.append(path)
+    return newly
 
 
-def _update_layer(params, grid, step, name):
+def _update_layer(params, grid, step):
     """Algorithm 1 for one layer. Returns (params, grid)."""
     if "dyt" not in params:  # no DyT bound to follow: fixed grid range
         return params, grid
@@ -370,19 +393,8 @@ def _update_layer(params, grid, step, name):
     grid["step_thre"] = jnp.where(merge, grid["step_thre"] + grid["merge_interval"], grid["step_thre"])
     grid["lo"], grid["hi"] = new_lo, new_hi
 
-    newly_saturated = hit_limit & (grid["saturated"] == 0)
+    # set once; the warning is the host's (warn_newly_saturated), not a callback in here
     grid["saturated"] = jnp.where(hit_limit, 1, grid["saturated"]).astype(jnp.int32)
-    lower, upper = window_range(grid)
-
-    def say(_):
-        # Checked again on the host: under vmap both branches run.
-        jax.debug.callback(
-            lambda flag, lw, up: _log_saturation(name, lw, up, num_basis) if np.any(flag) else None,
-            newly_saturated, lower, upper,
-        )
-        return ()
-
-    jax.lax.cond(jnp.any(newly_saturated), say, lambda _: (), None)
 
     params = dict(params)
     params["B"] = b_matrix
@@ -393,8 +405,8 @@ def update_grid(variables, step):
     """Algorithm 1 for every DyKAN layer in ``variables`` (a layer's or a network's).
 
     Reads each layer's DyT bounds from ``params``, grows its active window to cover them
-    (never shrinking, stopping at max_basis with a one-time warning on the
-    ``hiker_jax.nn.dykan`` logger and ``saturated`` = 1), zeroes the newly activated
+    (never shrinking, stopping at max_basis with ``saturated`` = 1: ``warn_newly_saturated``
+    on two ``grid_stats`` readings logs it once), zeroes the newly activated
     columns of B, and merges the pending sets when ``step >= step_thre`` (then
     step_thre += step_incre). Pure and jittable; ``step`` may be a traced int.
 
@@ -410,7 +422,7 @@ def update_grid(variables, step):
     params, grid = variables["params"], variables["grid"]
     step = jnp.asarray(step)
     for path in list(_layer_paths(grid)):
-        layer_params, layer_grid = _update_layer(get_path(params, path), get_path(grid, path), step, "/".join(path))
+        layer_params, layer_grid = _update_layer(get_path(params, path), get_path(grid, path), step)
         params = set_path(params, path, layer_params)
         grid = set_path(grid, path, layer_grid)
     out = dict(variables)

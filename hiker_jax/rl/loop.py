@@ -21,6 +21,7 @@ import numpy as np
 
 from hiker_jax import checkpoint, configs
 from hiker_jax.logging import RunLogger
+from hiker_jax.nn import dykan
 from hiker_jax.rl import actor_critic, parallel
 from hiker_jax.rl.bc import Demonstrations
 from hiker_jax.rl.trainer import TrainState, make_trainer
@@ -444,6 +445,10 @@ def train(
             say("bc_pretrain_steps ignored: this config uses no demonstrations "
                 "(bc_strength and gail_strength are 0)")
 
+    # DyKAN windows that reached max_basis: warned of here, once a layer (a resumed run did before)
+    grid_now = jax.device_get(agent.stats(state.params, state.net_state))
+    if not resume:
+        dykan.warn_newly_saturated({}, grid_now)
     if stop_after_iterations is not None:
         total_iterations = min(total_iterations, stop_after_iterations)
     start = int(state.iteration)
@@ -466,6 +471,8 @@ def train(
         for it in range(start, total_iterations):
             state, metrics = iteration(state, demos_device)
             metrics = jax.device_get(metrics)
+            dykan.warn_newly_saturated(grid_now, metrics)
+            grid_now = metrics
             bad = [k for k in LOSSES if k in metrics and not np.isfinite(metrics[k])]
             if bad:
                 where = (f"{ckpt.directory}/{last_saved}" if last_saved is not None
