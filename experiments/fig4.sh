@@ -3,28 +3,27 @@
 # the same number of env steps (ENV_STEPS) with a wall-clock guard (MINUTES per run).
 # Variants: names after the chain in `python train.py --list` (dykan_0.2 dykan_0.1
 # dykan_0.05 dykan_no_dyt kan_frozen kan_qr kan_qr_pivot kan_qr_trainbase mlp multi_critic
-# mlp_dyt). Runs land in $RUNS_ROOT/<chain>_<variant>_seed<seed>/ (default runs/fig4; another
-# root for another ENV_STEPS) (metrics.csv, curves); at the end their curves are packed into
+# mlp_dyt). Runs land in $RUNS_ROOT/<chain>_<variant>_seed<seed>/ (default runs/fig4; one
+# per ENV_STEPS); at the end their curves are packed into
 # $OUT/fig4_<chain>.runs.json.gz (analysis.pack_runs; notebooks/03_training_curves).
 #   bash experiments/fig4.sh skill1 "0" 8.5 dykan_0.1 mlp          (GPU machine: MJX)
 #   BACKEND=mujoco bash experiments/fig4.sh skill2 "0 1 2" 30 all  (a CPU: C MuJoCo)
 # On a GPU (BACKEND=mjx, the default when jax sees one) the runs of one call go side by side
-# (JOBS, default all), 2,048 worlds each, ENV_STEPS default 3.2 M; three seeds x 11 variants
-# x 2 chains is 66 runs, two per 10-minute call (three filled an H200, past 10 min).
-# On a CPU (BACKEND=mujoco) JOBS=2 at a time, 128 worlds each (C MuJoCo: ~4,000 env steps/s
-# on 2 cores), ENV_STEPS default 0.6 M. A finished run (train.py's "done:"
-# in its train.log) is skipped, so the same command resumes a cut sweep. MERGE=BUNDLE (an
-# earlier .runs.json.gz, e.g. under results/) carries a sweep over sessions: its runs are
-# skipped and packed with the new ones. EVAL_EPISODES=N (default 100 on a GPU, 0 on a
-# CPU) then plays each run's last checkpoint deterministically, N episodes per manipulation
-# at 0.5 cm (hiker_jax.skill_eval, RUN/skill_eval.json, packed too): 3.2 M env steps at 2,048
-# worlds are ~2 episode caps a world, so the windowed curve's end is still a transient.
+# (JOBS, default all), 2,048 worlds each, ENV_STEPS default 3.2 M; 66 runs (3 seeds x 11
+# variants x 2 chains), two per 10-minute call (three missed it on an H200). On a CPU
+# (BACKEND=mujoco) JOBS=2 at a time, 128 worlds each, ENV_STEPS default 0.6 M. A finished
+# run (train.py's "done:" in its train.log) is skipped, so the same command resumes a cut
+# sweep. MERGE=BUNDLE (an earlier .runs.json.gz, e.g. under results/) carries a sweep over
+# sessions: its runs are skipped and packed with the new ones. EVAL_EPISODES=N (default 100
+# on a GPU, 0 on a CPU) then plays each run's last checkpoint deterministically, N episodes
+# per manipulation at 0.5 cm (hiker_jax.skill_eval, RUN/skill_eval.json, packed too): 3.2 M
+# env steps at 2,048 worlds are ~2 episode caps a world, so the windowed end is a transient.
 # EVAL_BACKEND (default BACKEND) evaluates elsewhere: GPU runs copied here, BACKEND=mjx
-# EVAL_BACKEND=mujoco JOBS=2 on a CPU packs them with C MuJoCo evaluations. Programs are
-# cached (JAX_COMPILATION_CACHE_DIR, default runs/jaxcache): a variant's seeds share them.
+# EVAL_BACKEND=mujoco JOBS=2 on a CPU packs them with C MuJoCo evaluations. MJX programs
+# are cached (JAX_COMPILATION_CACHE_DIR, default runs/jaxcache): a later seed reuses them.
 # TAR=FILE (for that copy): each run's last checkpoint exported to RUN/export (float32, the
-# same policy), the runs without checkpoints/, tensorboard/ (training states, 11-18 MB a run at 2,048
-# worlds) in one tar.gz, rewritten after each run (a call cut at its time limit keeps the finished
+# same policy), the runs without checkpoints/, tensorboard/ (training states, 11-18 MB a run)
+# in one tar.gz, rewritten after each run (a call cut at its time limit keeps the finished
 # ones); a run without checkpoints/ is evaluated from export/.
 set -uo pipefail
 chain="$1"; seeds="$2"; minutes="$3"; shift 3
@@ -83,15 +82,18 @@ eval_run() {  # RUN_DIR: its last checkpoint's deterministic success (RUN_DIR/sk
 }
 export_run() {  # RUN_DIR: its last checkpoint as RUN_DIR/export (for TAR), unless made already
   [ -d "$1/checkpoints" ] && [ ! -f "$1/export/policy.msgpack" ] || return 0
-  python3 -m hiker_jax.policy_io --run "$1" --out "$1/export" > "$1/export.log" 2>&1 && [ -f "$1/export/policy.msgpack" ] ||
-    { echo "$1: export failed ($1/export.log)"; return 1; }
+  python3 -m hiker_jax.policy_io --run "$1" --out "$1/export" > "$1/export.log" 2>&1 &&
+    [ -f "$1/export/policy.msgpack" ] || { echo "$1: export failed ($1/export.log)"; return 1; }
 }
-tar_finished() {  # after each run: the exported runs in $TAR, so that a call cut by a time limit still leaves them
-  local part="$TAR.$$.part" ready=$(for r in $runs; do [ -f "$r/export/policy.msgpack" ] && echo "$r"; done)
-  [ -n "$ready" ] && tar czf "$part" --exclude=checkpoints --exclude=tensorboard $ready && mv -f "$part" "$TAR"
+tar_runs() {  # RUN...: in $TAR, written aside, then moved (a cut call keeps the last whole one)
+  tar czf "$TAR.part" --exclude=checkpoints --exclude=tensorboard "$@" && mv -f "$TAR.part" "$TAR" || { rm -f "$TAR.part"; return 1; }
+}
+tar_finished() {  # after each run (locked: two may end at once): exported runs in $TAR
+  ( flock 9; ready=$(for r in $runs; do [ -f "$r/export/policy.msgpack" ] && echo "$r"; done)
+    [ -z "$ready" ] || tar_runs $ready ) 9> /tmp/fig4_tar.lock
 }
 eval_backend="${EVAL_BACKEND:-$backend}"
-export -f one_run eval_run export_run tar_finished; export common backend eval_episodes eval_backend runs TAR
+export -f one_run eval_run export_run tar_runs tar_finished; export common backend eval_episodes eval_backend runs TAR
 [ "$n" -gt 0 ] && echo $todo | tr ' ' '\n' | xargs -P "$jobs" -I{} bash -c 'one_run {}'
 if [ "$eval_episodes" -gt 0 ] && [ -n "$todo$evals" ]; then
   ne=$(echo $todo $evals | wc -w); [ "$backend" = mjx ] && jobs="${JOBS:-$ne}" &&
@@ -100,8 +102,8 @@ if [ "$eval_episodes" -gt 0 ] && [ -n "$todo$evals" ]; then
 fi
 mkdir -p "$out"
 if [ -n "${TAR:-}" ]; then  # every run with a checkpoint exported (this call's or an earlier's), all runs tarred
-  for r in $runs; do export_run "$r" || { echo "no tar written"; exit 1; }; done
-  tar czf "$TAR" --exclude=checkpoints --exclude=tensorboard $(for r in $runs; do [ -d "$r" ] && echo "$r"; done) && echo "wrote $TAR"
+  for r in $runs; do export_run "$r" || { echo "final tar not written"; exit 1; }; done
+  tar_runs $(for r in $runs; do [ -d "$r" ] && echo "$r"; done) && echo "wrote $TAR"
 fi
 python3 -c "import sys; from hiker_jax import analysis; analysis.pack_runs(sys.argv[4:], sys.argv[1], note=sys.argv[2], merge=sys.argv[3].split())" \
   "$out/fig4_${chain}.runs.json.gz" "experiments/fig4.sh $chain \"$seeds\" $minutes: $common; EVAL_EPISODES=$eval_episodes EVAL_BACKEND=$eval_backend" "${MERGE:-}" \

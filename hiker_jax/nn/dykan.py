@@ -347,10 +347,10 @@ def warn_newly_saturated(before: Mapping, after: Mapping) -> list[str]:
     for key, value in after.items():
         if not (key == "saturated" or key.endswith("/saturated")):
             continue
-        if not np.any(np.asarray(value) > 0) or np.any(np.asarray(before.get(key, 0)) > 0):
-            continue
-        path = key[: -len("saturated")].rstrip("/")
+        if not np.any((np.asarray(value) > 0) & ~(np.asarray(before.get(key, 0)) > 0)):
+            continue  # per element: one member of a vmapped ensemble may saturate after another
         prefix = key[: -len("saturated")]
+        path = prefix.rstrip("/")
         logger.warning(
             "DyKAN layer %s: the grid window reached max_basis; it stops growing and inputs "
             "beyond [%.4g, %.4g] are clamped (raise max_basis or grid_step to allow more)",
