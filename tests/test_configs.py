@@ -84,7 +84,6 @@ def test_fig4_script_skips_the_runs_of_an_earlier_bundle_and_packs_them_with_its
     assert not any("tensorboard" in n for n in names)  # checkpoints/ likewise (a trained run: too slow here)
 
 
-
 def test_fig4_script_tars_each_run_as_it_finishes(tmp_path, monkeypatch):
     """TAR=FILE is rewritten after each run, so a call killed at the device's time limit still
     returns the runs finished before it. train.py here is a stand-in that leaves a GPU run's
@@ -119,6 +118,7 @@ print("done: a stand-in run")
         names = tar.getnames()
     assert all(f"runs/fig4/skill2_mlp_seed{s}/export/policy.msgpack" in names for s in (0, 1))
     assert not [n for n in os.listdir(".") if n.endswith(".part")]
+
 
 def test_paper_architectures_and_roman_hyperparameters():
     hiker = configs.get("skill1")

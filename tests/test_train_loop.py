@@ -145,6 +145,7 @@ def test_a_saturated_dykan_window_is_warned_of_once_a_layer(tmp_path, caplog):
     assert sorted(warned) == sorted(f"DyKAN layer {layer}" for layer in layers)  # once each, 4 iterations
     assert all(result.history[-1][f"{layer}/saturated"] == 1 for layer in layers)
 
+
 def _warmup_setup(env):
     """The tiny DyKAN set-up (config, agent) the next two tests share (one xdist worker,
     one trainer: compile_trainer's cache compiles its iteration once)."""

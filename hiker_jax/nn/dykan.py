@@ -328,8 +328,6 @@ def _layer_paths(grid, prefix=()):
             yield from _layer_paths(sub, prefix + (key,))
 
 
-
-
 def warn_newly_saturated(before: Mapping, after: Mapping) -> list[str]:
     """Host side of the window's limit: the one-time warning, on this module's logger, for
     each layer whose ``saturated`` stat is set in ``after`` and not in ``before``.
