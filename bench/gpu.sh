@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # One GPU call for the benchmarks, each under its own time limit (rows print as measured).
-#   bash bench/gpu.sh networks env train experts   (on the GPU machine, .whl carried)
+#   bash bench/gpu.sh networks env train experts autotune   (on the GPU machine, .whl carried)
 set -uo pipefail
 out="${OUT:-out}"; mkdir -p "$out"
 if [ -d .whl ]; then  # the project's GPU machine: dependencies travel as wheels
@@ -15,5 +15,8 @@ for b in "$@"; do case $b in
   env) run 300 env bench/env.py --worlds 1024 4096 16384 32768 --steps 20 --json "$out/env.json";;
   train) run 400 train bench/train.py --config skill1 --num-envs 2048 --iterations 10 --json "$out/train.json";;
   experts) run 1800 experts bench/experts.py --episodes 1000 --json "$out/experts.json";;
+  autotune) for level in 4 0; do  # compile time of one training iteration at XLA's GPU autotuning levels (4: default)
+    XLA_FLAGS="${XLA_FLAGS:-} --xla_gpu_autotune_level=$level" run 300 "train_autotune$level" bench/train.py --config skill1 \
+      --num-envs 2048 --iterations 10 --skip-brax --skip-rollout --json "$out/train_autotune$level.json"; done;;
 esac; done
 echo "=== done $(date -u +%T)"

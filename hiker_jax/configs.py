@@ -118,7 +118,7 @@ class TrainConfig:
     log_every_iterations: int = 10
     checkpoint_every_iterations: int = 200
     keep_checkpoints: int = 3
-    max_minutes: Optional[float] = None  # stop (with a checkpoint) after this wall time
+    max_minutes: Optional[float] = None  # stop (with a checkpoint) after this wall time in train()
 
     @property
     def chain(self) -> str:

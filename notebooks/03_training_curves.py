@@ -12,11 +12,10 @@
 # skill model (their manipulations) and setting (backend, worlds, recipe: runs of other
 # settings are not seeds of one curve), method (their networks) and seed, all read from
 # their config. Fig. 4 draws the settings that compare several methods (a sweep of
-# `experiments/fig4.sh`); the single runs of other settings (the shipped skills' training
-# runs) are in the table below it. A method with several seeds is drawn as its mean with a
-# min-max band; with one seed, as that run.
+# `experiments/fig4.sh`); the others' single runs are in the table below. A method with
+# several seeds is drawn as its mean with a min-max band; with one seed, as that run.
 # Add runs (e.g. `python train.py --config skill1_kan_qr --seed 1 --out runs/...`) and
-# point `HIKER_NB_LOGS` at them to compare methods.
+# point `HIKER_NB_LOGS` at them.
 
 # %%
 import glob
@@ -59,17 +58,16 @@ if len(methods) == 1:
 
 # %%
 fig = plots.plot_training_curves(analysis.curve_groups(compared), metric="reward", ylabel="episode extrinsic return")
-plots.show(fig, f"{FIGURES}/fig4_reward_curves.png", dpi=80, colors=32)  # 7 rows in ~100 KB (octree palette: a light min-max band may not show)
+plots.show(fig, f"{FIGURES}/fig4_reward_curves.png", dpi=80, colors=32)  # octree palette: a light band may not show
 
 # %% [markdown]
 # ## Fig. 4 in numbers
 # Per setting and method, the average over the chain of the windowed success rate of the
-# stochastic training policy (the number the 90 % target is about; a successful episode's
-# return above is mostly the lab's success bonus, so the two curves have one shape): at the
-# end (each seed's last 5 logged points; the mean over seeds, [min, max]) and over the whole
-# run (its mean: how early a method learns). Two runs of one seed are both kept: skill model
-# 2's GPU stage 1 ran twice with one recipe (2026-12-21 on an H100, 2026-12-24 on an H200;
-# GPU runs of a seed are not bit-repeatable), so its row reads "seeds 0,0".
+# stochastic training policy (a successful episode's return above is mostly the success bonus:
+# the curves have one shape): at the end (each seed's last 5 logged points; the mean over
+# seeds, [min, max]) and over the whole run (its mean: how early a method learns). Two runs of
+# one seed are both kept (skill model 2's GPU stage 1 ran on an H100 and an H200, not
+# bit-repeatable: "seeds 0,0").
 
 # %%
 print("success: end [min, max over seeds] | mean over the run")
@@ -86,9 +84,7 @@ for row in analysis.curve_summary(skills, metric="success"):
 # %%
 evals = {}
 for root, path in sorted((r, p) for r in LOGS for p in glob.glob(os.path.join(r, "**", "skill_eval*.json"), recursive=True)):
-    # labelled by the folder the JSON lies in (several files evaluate a skill of one name:
-    # skill 2 before and after its fine-tune, the H100 default recipe) and, for a file that
-    # keeps several evaluations, their names
+    # labelled by its folder (files evaluate skills of one name) and, in a file of several, their names
     for name, (meta, results) in analysis.load_skill_evals(path).items():
         evals[os.path.join(os.path.relpath(os.path.dirname(path), root), name).rstrip("/")] = results
         print(path + (f" [{name}]" if name else ""), "->", meta["policy"])
@@ -130,11 +126,11 @@ else:
 
 # %% [markdown]
 # ## The planner's curves
-# A planner's run logs its long-horizon episodes the same way; shown: the success rate
-# over all its episodes (the `mean` column), one line per run (the runs differ in machine,
-# worlds and skills, so they are not seeds of one method). Until the first failed episodes
-# end at the 2,400-decision cap (worlds x 2,400 env steps: 1.2 M at 512 worlds, 2.5 M at
-# 1,024) only successes have ended, so a curve reads high there.
+# A planner's run logs its long-horizon episodes the same way; shown: the success rate over
+# all its episodes (the `mean` column), one line per run (the runs differ in machine, worlds
+# and skills, so they are not seeds of one method). Until failed episodes reach the
+# 2,400-decision cap (1.2 M env steps at 512 worlds) only successes have ended: a curve reads
+# high there.
 
 # %%
 if planners:

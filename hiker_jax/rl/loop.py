@@ -384,6 +384,7 @@ def train(
     the registry networks. resume: continue from run_dir's latest checkpoint.
     stop_after_iterations: stop (with a checkpoint) after that many iterations in total,
     as an interrupted run would. Raises TrainingDiverged on a non-finite loss."""
+    started = time.perf_counter()  # max_minutes counts from here: set-up, BC start, compiles
     configs.validate(config)
     if not resume:
         _refuse_to_overwrite(run_dir)  # before anything is written or compiled
@@ -462,7 +463,6 @@ def train(
         say(f"{total_iterations - start} iterations of {per_iteration} env steps "
             f"({config.num_envs} worlds x {config.unroll_length}); the first one compiles."
             + (f" MJX physics at matmul precision {precision!r}." if precision else ""))
-    started = time.perf_counter()
     cap = getattr(env, "max_steps", 0) or 0  # episode cap, decisions (lab: 800 / 2400)
     window = EpisodeWindow(cap)
     if resume:

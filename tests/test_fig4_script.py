@@ -1,0 +1,138 @@
+"""experiments/fig4.sh, the Fig. 4 sweep's driver, run with stand-ins for train.py: which runs
+it skips, trains, resumes, tars and packs."""
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tarfile
+
+from hiker_jax import analysis
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SHIPPED = os.path.join(ROOT, "results", "h100-2026-12-12", "skill2")  # a run's metrics and config
+POLICY = os.path.join(ROOT, "hiker_jax", "checkpoints", "hiker", "skill2")  # an exported policy
+RUN = os.path.join("runs", "fig4", "skill2_mlp_seed{}")
+
+
+def _fig4(env, *args):
+    """bash experiments/fig4.sh ARGS in the current directory on the CPU backend: its stdout."""
+    env = {**os.environ, "BACKEND": "mujoco", "OUT": "out", "EVAL_EPISODES": "0", **env,
+           "PATH": os.path.dirname(sys.executable) + os.pathsep + os.environ["PATH"]}
+    done = subprocess.run(["bash", os.path.join(ROOT, "experiments", "fig4.sh"), *args],
+                          env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    return done.stdout
+
+
+def _stand_in_train(body: str) -> None:
+    """./train.py: parses the run directory and seed as fig4.sh passes them, then runs body."""
+    os.makedirs(os.path.join("runs", "demos"))
+    open(os.path.join("runs", "demos", "chain2_200.npz"), "w").close()  # no demonstrations made
+    with open("train.py", "w") as f:
+        f.write(f"""import json, os, shutil, sys, tarfile
+args = sys.argv[1:]
+run = args[args.index("--resume" if "--resume" in args else "--out") + 1]
+seed = int(args[args.index("--seed") + 1]) if "--seed" in args else None
+def leave_run_files():
+    shutil.copy({os.path.join(SHIPPED, "metrics.csv.gz")!r}, run)
+    config = {{**json.load(open({os.path.join(SHIPPED, "config.json")!r})), "seed": seed}}
+    json.dump(config, open(os.path.join(run, "config.json"), "w"))
+""" + body)
+
+
+def test_fig4_script_skips_the_runs_of_an_earlier_bundle_and_packs_them_with_its_own(tmp_path, monkeypatch):
+    """MERGE=BUNDLE carries a sweep over sessions: runs the bundle holds are not trained again
+    (no demonstrations made either), a finished run directory is not retrained, and the new
+    bundle holds both."""
+    monkeypatch.chdir(tmp_path)
+    for seed in (0, 1):
+        os.makedirs(RUN.format(seed))
+        shutil.copy(os.path.join(SHIPPED, "metrics.csv.gz"), RUN.format(seed))
+        with open(os.path.join(SHIPPED, "config.json")) as f:
+            config = {**json.load(f), "seed": seed, "actor_network": "mlp", "critic_network": "mlp"}
+        with open(os.path.join(RUN.format(seed), "config.json"), "w") as f:
+            json.dump(config, f)
+    analysis.pack_runs([RUN.format(0)], "earlier.runs.json.gz", note="call 1")
+    shutil.rmtree(RUN.format(0))  # a new session: only the bundle is left
+    with open(os.path.join(RUN.format(1), "train.log"), "w") as f:
+        f.write(f"done: {RUN.format(1)} (env steps 600320)\n")
+    # a run copied back from the GPU machine (TAR=): its policy in export/, no checkpoints/
+    shutil.copytree(POLICY, os.path.join(RUN.format(1), "export"))
+    os.makedirs(os.path.join(RUN.format(1), "tensorboard"))
+    open(os.path.join(RUN.format(1), "tensorboard", "events"), "w").close()
+    out = _fig4({"MERGE": "earlier.runs.json.gz", "EVAL_EPISODES": "1", "TAR": "runs.tgz"}, "skill2", "0 1", "1", "mlp")
+    assert f"skip {RUN.format(0)} (in earlier.runs.json.gz)" in out
+    assert f"skip {RUN.format(1)} (finished)" in out and "0 to train" in out
+    # the finished run lacks its evaluation: made from its export/ (the bundled one is not asked)
+    assert os.path.isfile(os.path.join(RUN.format(1), "skill_eval.json")), out
+    assert "skill2_mlp_seed0:" not in out
+    assert not os.path.exists(os.path.join("runs", "demos"))
+    bundle = os.path.join("out", "fig4_skill2.runs.json.gz")
+    assert analysis.bundle_run_paths(bundle) == [RUN.format(s) for s in (0, 1)]
+    packed = {r["path"]: r for r in analysis.read_bundle(bundle)[1]}
+    assert packed[RUN.format(1)]["end_eval"]["episodes"] == 1
+    with tarfile.open("runs.tgz") as tar:
+        names = tar.getnames()
+    assert f"{RUN.format(1)}/export/policy.msgpack" in names and f"{RUN.format(1)}/config.json" in names
+    assert not any("tensorboard" in n for n in names)  # checkpoints/ likewise (a trained run: too slow here)
+
+
+def test_fig4_script_tars_each_run_as_it_finishes(tmp_path, monkeypatch):
+    """TAR=FILE is rewritten after each run, so a call killed at the device's time limit still
+    returns the runs finished before it. The stand-in leaves a GPU run's files (export/,
+    metrics, config) and lists the tar as it stands when its run starts."""
+    monkeypatch.chdir(tmp_path)
+    _stand_in_train(f"""if os.path.exists("runs.tgz"):
+    print("tar before this run:", " ".join(tarfile.open("runs.tgz").getnames()))
+shutil.copytree({POLICY!r}, os.path.join(run, "export"))
+leave_run_files()
+print(f"done: {{run}} (env steps 600320)")
+""")
+    _fig4({"JOBS": "1", "TAR": "runs.tgz"}, "skill2", "0 1", "1", "mlp")
+    with open(os.path.join(RUN.format(1), "train.log")) as f:
+        before_second = f.read()
+    assert f"{RUN.format(0)}/export/policy.msgpack" in before_second, before_second
+    assert "skill2_mlp_seed1" not in before_second.split("tar before this run:")[1].split("\n")[0]
+    with tarfile.open("runs.tgz") as tar:
+        names = tar.getnames()
+    assert all(f"{RUN.format(s)}/export/policy.msgpack" in names for s in (0, 1))
+    assert not [n for n in os.listdir(".") if n.endswith(".part")]
+
+
+def test_fig4_script_resumes_a_run_stopped_short_and_keeps_it_out_until_finished(tmp_path, monkeypatch):
+    """A run that train.py stopped short of ENV_STEPS (max_minutes, from MINUTES or DEADLINE)
+    prints "done:" too: it is neither skipped, tarred nor packed, and the next call resumes it
+    from its checkpoints/. DEADLINE leaves a run unstarted when under four minutes are left,
+    else caps its max_minutes. The stand-in stops a fresh run at half the steps."""
+    monkeypatch.chdir(tmp_path)
+    _stand_in_train(f"""print("args:", " ".join(args))
+if "--resume" in args:
+    shutil.copytree({POLICY!r}, os.path.join(run, "export"))
+    print(f"done: {{run}} (env steps 600320)")
+else:
+    os.makedirs(os.path.join(run, "checkpoints", "234"))  # orbax's step folder
+    leave_run_files()
+    print(f"done: {{run}} (env steps 300160)")
+""")
+    run, args, bundle = RUN.format(0), ("skill2", "0", "9", "mlp"), os.path.join("out", "fig4_skill2.runs.json.gz")
+    assert "not started" in _fig4({"DEADLINE": "100"}, *args) and not os.path.exists(run)
+    assert f"{run}: stopped short" in _fig4({"DEADLINE": "300", "TAR": "runs.tgz"}, *args)
+    assert not os.path.exists("runs.tgz") and analysis.bundle_run_paths(bundle) == []
+    first = open(os.path.join(run, "train.log")).read()
+    assert 4.4 < float(first.split("\n")[0].split("max_minutes=")[-1]) <= 4.5  # (300 - 30) / 60, less the start
+    os.rename(os.path.join(run, "train.log"), run + ".log")  # as a killed resume leaves it
+    out = _fig4({"TAR": "runs.tgz"}, *args)
+    assert "1 to train" in out and f"{run}: stopped short" not in out
+    log = open(os.path.join(run, "train.log")).read().splitlines()
+    assert f"args: --resume {run} --no-progress --set max_minutes=9" in log
+    walls = [int(line.split()[1]) for line in log if line.startswith("wall_s")]
+    assert len(walls) == 2 and walls[1] >= walls[0]  # the last one counts both calls
+    assert f"{run}/export/policy.msgpack" in tarfile.open("runs.tgz").getnames()
+    assert analysis.bundle_run_paths(bundle) == [run] and f"skip {run} (finished)" in _fig4({}, *args)
+    # a run killed before its first checkpoint (orbax made checkpoints/ empty) is trained afresh
+    os.makedirs(os.path.join(RUN.format(1), "checkpoints"))
+    open(RUN.format(1) + ".log", "w").write("killed\n")
+    _fig4({}, "skill2", "1", "9", "mlp")
+    log = open(os.path.join(RUN.format(1), "train.log")).read()
+    assert "args: --config skill2_mlp --seed 1" in log and "killed" not in log
