@@ -2,7 +2,8 @@
 
 - Run logs (Fig. 4): `find_runs` finds run directories (config.json + metrics.csv) under
   folders, `pack_runs` writes many runs' curves into one small bundle (`*.runs.json.gz`,
-  what results/ keeps of a sweep), `load_runs` reads both, `group_runs` groups them by skill
+  what results/ keeps of a sweep; from a script: `python -m hiker_jax.analysis pack ...`,
+  and `... paths BUNDLE` lists its runs), `load_runs` reads both, `group_runs` groups them by skill
   model, method and seed from their config, `curve_summary` tabulates them.
 - Evaluation (Fig. 6): `load_evaluation` reads evaluate.py's --json, `load_skill_evals`
   hiker_jax.skill_eval's.
@@ -22,6 +23,7 @@ import dataclasses
 import gzip
 import json
 import os
+import sys
 from typing import Any, Mapping, Optional, Sequence
 
 import numpy as np
@@ -739,3 +741,18 @@ def spherical_to_relative(obs: np.ndarray, sl: slice) -> np.ndarray:
     m = np.asarray(obs)[..., sl]
     return m[..., :1] * m[..., 1:4]
 
+
+def main(argv: Optional[Sequence[str]] = None) -> None:
+    """For scripts (experiments/fig4.sh): `paths BUNDLE` prints the run paths a bundle holds on
+    one line; `pack OUT NOTE MERGE [RUN...]` is pack_runs (MERGE: bundles, space-separated)."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    if args[:1] == ["paths"] and len(args) == 2:
+        print(" ".join(bundle_run_paths(args[1])))
+    elif args[:1] == ["pack"] and len(args) >= 4:
+        pack_runs(args[4:], args[1], note=args[2], merge=args[3].split())
+    else:
+        raise SystemExit("usage: python -m hiker_jax.analysis paths BUNDLE | pack OUT NOTE MERGE [RUN...]")
+
+
+if __name__ == "__main__":
+    main()

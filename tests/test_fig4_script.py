@@ -101,38 +101,39 @@ print(f"done: {{run}} (env steps 600320)")
 
 
 def test_fig4_script_resumes_a_run_stopped_short_and_keeps_it_out_until_finished(tmp_path, monkeypatch):
-    """A run that train.py stopped short of ENV_STEPS (max_minutes, from MINUTES or DEADLINE)
-    prints "done:" too: it is neither skipped, tarred nor packed, and the next call resumes it
-    from its checkpoints/. DEADLINE leaves a run unstarted when under four minutes are left,
-    else caps its max_minutes. The stand-in stops a fresh run at half the steps."""
+    """A run stopped short of ENV_STEPS (max_minutes, from MINUTES or DEADLINE) prints "done:"
+    too: it is not skipped, tarred or packed, and the next call resumes it from checkpoints/.
+    DEADLINE starts no run under four minutes before it, else caps its max_minutes. The
+    stand-in stops every run at half the steps until ./finish exists."""
     monkeypatch.chdir(tmp_path)
     _stand_in_train(f"""print("args:", " ".join(args))
-if "--resume" in args:
+if os.path.exists("finish"):
     shutil.copytree({POLICY!r}, os.path.join(run, "export"))
     print(f"done: {{run}} (env steps 600320)")
 else:
-    os.makedirs(os.path.join(run, "checkpoints", "234"))  # orbax's step folder
+    os.makedirs(os.path.join(run, "checkpoints", "234"), exist_ok=True)  # orbax's step folder
     leave_run_files()
     print(f"done: {{run}} (env steps 300160)")
 """)
     run, args, bundle = RUN.format(0), ("skill2", "0", "9", "mlp"), os.path.join("out", "fig4_skill2.runs.json.gz")
+    log = os.path.join(run, "train.log")
     assert "not started" in _fig4({"DEADLINE": "100"}, *args) and not os.path.exists(run)
     assert f"{run}: stopped short" in _fig4({"DEADLINE": "300", "TAR": "runs.tgz"}, *args)
     assert not os.path.exists("runs.tgz") and analysis.bundle_run_paths(bundle) == []
-    first = open(os.path.join(run, "train.log")).read()
-    assert 4.4 < float(first.split("\n")[0].split("max_minutes=")[-1]) <= 4.5  # (300 - 30) / 60, less the start
-    os.rename(os.path.join(run, "train.log"), run + ".log")  # as a killed resume leaves it
-    out = _fig4({"TAR": "runs.tgz"}, *args)
-    assert "1 to train" in out and f"{run}: stopped short" not in out
-    log = open(os.path.join(run, "train.log")).read().splitlines()
-    assert f"args: --resume {run} --no-progress --set max_minutes=9" in log
-    walls = [int(line.split()[1]) for line in log if line.startswith("wall_s")]
-    assert len(walls) == 2 and walls[1] >= walls[0]  # the last one counts both calls
+    assert 4.4 < float(open(log).readline().split("max_minutes=")[-1]) <= 4.5  # (300 - 30) / 60, less the start
+    open(log, "a").write("wall_s 100\n")  # as if that call took 100 s
+    assert f"{run}: stopped short" in _fig4({}, *args)
+    assert f"args: --resume {run} --no-progress --set max_minutes=9" in open(log).read().splitlines()
+    os.rename(log, run + ".log")  # as a killed resume leaves it
+    open("finish", "w").close()
+    assert "1 to train" in _fig4({"TAR": "runs.tgz"}, *args)
+    walls = [int(line.split()[1]) for line in open(log) if line.startswith("wall_s")]
+    assert walls[1] == 100 and walls[3] >= walls[2] >= 100 and open(log).read().count("resumed:") == 2, walls
     assert f"{run}/export/policy.msgpack" in tarfile.open("runs.tgz").getnames()
     assert analysis.bundle_run_paths(bundle) == [run] and f"skip {run} (finished)" in _fig4({}, *args)
     # a run killed before its first checkpoint (orbax made checkpoints/ empty) is trained afresh
     os.makedirs(os.path.join(RUN.format(1), "checkpoints"))
     open(RUN.format(1) + ".log", "w").write("killed\n")
     _fig4({}, "skill2", "1", "9", "mlp")
-    log = open(os.path.join(RUN.format(1), "train.log")).read()
-    assert "args: --config skill2_mlp --seed 1" in log and "killed" not in log
+    assert "args: --config skill2_mlp --seed 1" in open(os.path.join(RUN.format(1), "train.log")).read()
+    assert "killed" not in open(os.path.join(RUN.format(1), "train.log")).read()
