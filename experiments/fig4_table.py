@@ -1,6 +1,7 @@
 """Fig. 4's table (RESULTS.md) from run bundles or run directories, as Markdown.
 
     python experiments/fig4_table.py results/cpu-2026-12-18/fig4_skill2.runs.json.gz
+    python experiments/fig4_table.py --missing results/gpu-2026-12-25/fig4_gpu.runs.json.gz
 
 One table per setting (skill model, backend, worlds, env-step budget, normaliser:
 analysis.setting_label):
@@ -19,7 +20,7 @@ from typing import Sequence
 
 import numpy as np
 
-from hiker_jax import analysis, plots
+from hiker_jax import analysis, configs, plots
 
 
 def _end(run: analysis.RunLog, key: str, last: int = 5) -> float:
@@ -115,6 +116,18 @@ def wall_seconds(roots: Sequence[str]) -> dict[str, float]:
     return walls
 
 
+def missing(runs: Sequence[analysis.RunLog], seeds: Sequence[int] = (0, 1, 2)) -> list[tuple[str, str, list[int]]]:
+    """(chain, variant, seeds) of Fig. 4's runs (<chain>_<variant>_seed<seed>, as fig4.sh names
+    them) that `runs` lack, in `train.py --list` order."""
+    have = {os.path.basename(r.path) for r in runs}
+    rows = []
+    for chain in configs.CHAINS:
+        for name in (n for n in configs.names() if n.startswith(f"{chain}_")):
+            if todo := [s for s in seeds if f"{name}_seed{s}" not in have]:
+                rows.append((chain, name[len(chain) + 1:], todo))
+    return rows
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("roots", nargs="+", help="run bundles (*.runs.json.gz) or folders of run directories")
@@ -122,10 +135,18 @@ def main(argv: Sequence[str] | None = None) -> None:
                         help="'over the run' leaves out the points before every world has played this "
                              "many decisions (800, the skill episode cap: where the logger's windowed "
                              "columns start since 2026-12-20; 0: every point, as the tables were made)")
+    parser.add_argument("--missing", action="store_true",
+                        help="print the fig4.sh commands for the runs of seeds 0-2 the roots lack, not the table")
     args = parser.parse_args(argv)
     runs, _ = analysis.split_finetunes(analysis.load_runs(args.roots))
     if not runs:
         raise SystemExit(f"no runs under {' '.join(args.roots)}")
+    if args.missing:  # as commands for the GPU machine (experiments/README.md: what fits a call)
+        rows = missing(runs)
+        for chain, variant, seeds in rows:
+            print(f'bash experiments/fig4.sh {chain} "{" ".join(map(str, seeds))}" 9 {variant}')
+        print(f"{sum(len(seeds) for *_, seeds in rows)} runs missing")
+        return
     print(table(runs, wall_seconds(args.roots), args.area_from_decision, end_evaluations(args.roots)))
 
 
