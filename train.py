@@ -4,6 +4,8 @@
     python train.py --config skill2_mlp --seed 3         # a Fig. 4 baseline on {2, 4, 6}
     python train.py --config skill1 --set num_envs=2048 total_env_steps=50_000_000
     python train.py --resume runs/skill1_seed0           # continue an interrupted run
+    python train.py --config skill1 --seeds 0 1 2        # three seeds in one program (runs/skill1_seed{0,1,2})
+    python train.py --resume runs/skill1_seed0 runs/skill1_seed1   # continue them together
     python train.py --config skill1 --set robot=panda    # on the Franka arm (envs/lab/panda.py)
     python train.py --config skill1 --set robot=panda init_from=runs/skill1_seed0 --out runs/skill1_panda
                                                          # fine-tune a hand run on the arm
@@ -37,9 +39,13 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--config", help="config name (see --list)")
     p.add_argument("--set", dest="overrides", nargs="+", action="extend", default=[], metavar="KEY=VALUE",
                    help="override config fields, e.g. --set num_envs=256 value_clip=true hidden=32,32")
-    p.add_argument("--out", help="run directory (default: runs/<config>_seed<seed>)")
+    p.add_argument("--out", help="run directory (default: runs/<config>_seed<seed>); with --seeds it "
+                                 "must hold {seed}, e.g. runs/sweep/skill1_seed{seed}")
     p.add_argument("--seed", type=int, help="random seed (overrides the config's)")
-    p.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its latest checkpoint")
+    p.add_argument("--seeds", type=int, nargs="+", metavar="SEED",
+                   help="several seeds trained in one compiled program (vmapped), a run directory each")
+    p.add_argument("--resume", metavar="DIR", nargs="+",
+                   help="continue the run in DIR from its latest checkpoint (several: together, in one program)")
     p.add_argument("--list", action="store_true", help="list the config names and exit")
     p.add_argument("--show", action="store_true", help="print the resolved config as JSON and exit")
     p.add_argument("--distributed", action="store_true",
@@ -61,12 +67,22 @@ def main(argv=None) -> int:
         return 0
     try:
         overrides = dict(configs.parse_override(a) for a in args.overrides)
+        if args.seeds is not None and (args.seed is not None or args.resume):
+            raise configs.ConfigError("--seeds trains fresh runs: drop --seed / --resume "
+                                      "(a resumed group takes its seeds from its runs)")
+        if args.seeds is not None and len(set(args.seeds)) != len(args.seeds):
+            raise configs.ConfigError(f"--seeds {' '.join(map(str, args.seeds))}: each seed once")
+        if args.seeds is not None and len(args.seeds) > 1 and args.out and "{seed}" not in args.out:
+            raise configs.ConfigError(f"--out {args.out}: with several --seeds it must hold {{seed}}, "
+                                      f"e.g. {args.out}_seed{{seed}}")
         if args.seed is not None:
             overrides["seed"] = args.seed
+        if args.seeds is not None:
+            overrides["seed"] = args.seeds[0]
         if args.resume:
             from hiker_jax.rl.loop import load_config
 
-            config = load_config(args.resume)
+            config = load_config(args.resume[0])
             if args.config and args.config != config.name:
                 raise configs.ConfigError(
                     f"--config {args.config} differs from the resumed run's {config.name} (drop --config)"
@@ -88,22 +104,38 @@ def main(argv=None) -> int:
         parallel.initialize_distributed()
     from hiker_jax.rl import loop
 
-    run_dir = args.resume or args.out or os.path.join("runs", f"{config.name}_seed{config.seed}")
+    if args.resume:
+        run_dirs = args.resume
+    elif args.seeds is not None:
+        pattern = args.out or os.path.join("runs", f"{config.name}_seed{{seed}}")
+        run_dirs = [pattern.replace("{seed}", str(s)) for s in args.seeds]
+    else:
+        run_dirs = [args.out or os.path.join("runs", f"{config.name}_seed{config.seed}")]
     try:
-        result = loop.train(config, run_dir, resume=bool(args.resume), progress=not args.no_progress,
-                            say=lambda m: print(m, flush=True))
+        if len(run_dirs) == 1:
+            results = [loop.train(config, run_dirs[0], resume=bool(args.resume), progress=not args.no_progress,
+                                  say=lambda m: print(m, flush=True))]
+        else:
+            results = loop.train_seeds(config, run_dirs, args.seeds, resume=bool(args.resume),
+                                       progress=not args.no_progress, say=lambda m: print(m, flush=True))
     except configs.ConfigError as e:
         _fail(str(e))
     except (FileNotFoundError, FileExistsError) as e:
         _fail(str(e))
     except loop.TrainingDiverged as e:
         _fail(str(e), status=1)
+    for result in results:
+        _summarise(result)
+    return 0
+
+
+def _summarise(result) -> None:
     last = result.history[-1] if result.history else {}
     summary = {k: round(v, 4) for k, v in last.items()
                if k.startswith(("success/", "reward/")) and math.isfinite(v)}
     # success/reward are NaN (left out) until the worlds have played one episode cap
-    print(f"done: {run_dir} (env steps {int(result.state.env_steps)})" + (f" {json.dumps(summary)}" if summary else ""))
-    return 0
+    print(f"done: {result.run_dir} (env steps {int(result.state.env_steps)})"
+          + (f" {json.dumps(summary)}" if summary else ""))
 
 
 if __name__ == "__main__":

@@ -11,6 +11,7 @@
 # DEADLINE=S: no run starts after S - 240 s (a cold compile: ~150), each stops by S - 30, and
 # none is evaluated.
 # MERGE=BUNDLE (an earlier .runs.json.gz): its runs are skipped and packed with the new ones.
+# TOGETHER=1: a variant's fresh seeds train in one program (train.py --seeds), first.
 # EVAL_EPISODES=N (default 100 on a GPU, 0 on a CPU): each last checkpoint played N episodes
 # per manipulation at 0.5 cm (hiker_jax.skill_eval, RUN/skill_eval.json, packed) on
 # EVAL_BACKEND (default BACKEND; GPU runs copied here: BACKEND=mjx EVAL_BACKEND=mujoco JOBS=2).
@@ -76,6 +77,24 @@ one_run() {  # RUN_DIR: train or resume it (RUN_DIR/train.log; wall_s: in all)
   finished "$run" || { echo "$run: stopped short"; return; }
   [ -z "${TAR:-}" ] || { export_run "$run" && tar_finished; }
 }
+together() {  # VARIANT: its fresh runs (no log) in one program; their walls are the program's
+  local v="$1" p="$root/${chain}_$1_seed" r s seeds="" m="$minutes" start=$SECONDS left log
+  for r in $todo; do [[ $r == ${p}* ]] && [ ! -f "$r/train.log" ] && [ ! -f "$r.log" ] && seeds="$seeds ${r##*_seed}"; done
+  [ $(echo $seeds | wc -w) -ge 2 ] || return 0
+  if [ "$deadline" -gt 0 ]; then left=$((deadline + t0 - $(date +%s)))
+    [ "$left" -ge 240 ] || { echo "${p}{$seeds }: not started ($left s to DEADLINE)"; return; }
+    m=$(python3 -c "print(round(min($minutes, ($left - 30) / 60), 2))")
+  fi
+  log="${p}s.log"; for s in $seeds; do rm -rf "$p$s"; done
+  python3 train.py --config "${chain}_$v" --seeds $seeds --out "$p{seed}" --no-progress --set $common max_minutes=$m > "$log" 2>&1
+  for s in $seeds; do r="$p$s"; mkdir -p "$r"
+    { grep -v "^done: " "$log"; grep -F "done: $r (" "$log"; echo "seeds$seeds in one program"
+      echo "wall_s $((SECONDS - start))"; } > "$r/train.log"
+    echo "$r: $(grep -c . "$r/metrics.csv" 2>/dev/null) rows, $((SECONDS - start)) s (seeds$seeds together)"
+    finished "$r" || { echo "$r: stopped short"; continue; }
+    [ -z "${TAR:-}" ] || export_run "$r"
+  done; rm -f "$log"; [ -z "${TAR:-}" ] || tar_finished
+}
 eval_run() {  # RUN_DIR: its last checkpoint's deterministic success (RUN_DIR/skill_eval.{json,log})
   local policy="$1"; [ -d "$1/checkpoints" ] || policy="$1/export"
   [ -d "$policy" ] || { echo "$1: no checkpoint to evaluate"; return; }
@@ -97,6 +116,8 @@ tar_finished() {  # exported runs in $TAR (locked: two may end at once)
 }
 eval_backend="${EVAL_BACKEND:-$backend}"
 export -f finished one_run eval_run export_run tar_runs tar_finished; export common backend eval_episodes eval_backend runs TAR steps minutes
+if [ "${TOGETHER:-0}" = 1 ]; then for v in $variants; do together "$v"; done
+  todo=$(for r in $todo; do finished "$r" || echo "$r"; done); n=$(echo $todo | wc -w); fi
 [ "$n" -gt 0 ] && echo $todo | tr ' ' '\n' | xargs -P "$jobs" -I{} bash -c 'one_run {}'
 ev=$(for r in $todo $evals; do finished "$r" && echo "$r"; done)  # (none under DEADLINE)
 if [ "$eval_episodes" -gt 0 ] && [ "$deadline" -eq 0 ] && [ -n "$ev" ]; then

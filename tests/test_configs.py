@@ -178,11 +178,15 @@ def test_cli_list_show_and_one_line_errors():
     shown = _cli("--config", "skill2_mlp", "--set", "num_envs=32", "--seed", "4", "--show")
     cfg = json.loads(shown.stdout)
     assert (cfg["name"], cfg["num_envs"], cfg["seed"], cfg["subtasks"]) == ("skill2_mlp", 32, 4, [2, 4, 6])
+    assert json.loads(_cli("--config", "skill1", "--seeds", "3", "4", "--show").stdout)["seed"] == 3
     for args, expected in [
         (("--config", "skill9"), "unknown config 'skill9'; valid: skill1"),
         (("--config", "skill1", "--set", "colour=red"), "unknown config key 'colour'"),
         (("--config", "skill1", "--set", "gamma=high"), "malformed value 'high' for gamma"),
         (("--config", "skill2", "--set", "subtasks=1,2"), "valid: {1, 3, 5, 7} or {2, 4, 6}"),
+        (("--config", "skill1", "--seeds", "0", "1", "--out", "runs/x"), "--out runs/x: with several --seeds it must hold {seed}"),
+        (("--config", "skill1", "--seeds", "0", "0"), "--seeds 0 0: each seed once"),
+        (("--config", "skill1", "--seeds", "0", "1", "--seed", "2"), "--seeds trains fresh runs"),
     ]:
         r = _cli(*args)
         assert r.returncode == 2, r.stderr

@@ -13,15 +13,10 @@ f = t - c, through the cardinal recurrence
 
     M_d(u) = (u * M_{d-1}(u) + (d + 1 - u) * M_{d-1}(u - 1)) / d,
 
-evaluated at u = f, f + 1, .., f + d. This costs O(k^2) element-wise operations per input
-(no division by knot differences as in generic Cox-de Boor) and is exact: it is the same
-piecewise polynomial, just evaluated on its own cell.
-
-Entry points:
-- ``bspline_local``: the k + 1 non-zero values and the index of the first one
-  (for gather-based layers that never build the dense basis);
-- ``bspline_basis``: the dense basis, shape x.shape + (num_basis,);
-- ``dense_from_local``: the dense basis from the local form.
+evaluated at u = f, f + 1, .., f + d: O(k^2) element-wise operations per input, no
+division by knot differences (generic Cox-de Boor), and exact. ``bspline_local`` gives
+the k + 1 non-zero values and the first one's index, ``bspline_basis`` the dense basis
+(x.shape + (num_basis,)), ``dense_from_local`` the dense basis from the local form.
 """
 
 from __future__ import annotations
@@ -32,7 +27,7 @@ import jax.numpy as jnp
 
 def _check_order(order: int) -> None:
     if not isinstance(order, int) or order < 0:
-        raise ValueError(f"B-spline order must be a non-negative int (0, 1, 2, 3, ...), got {order!r}")
+        raise ValueError(f"B-spline order must be a non-negative int, got {order!r}")
 
 
 def bspline_local(x: jax.Array, grid_start, grid_step, order: int = 3) -> tuple[jax.Array, jax.Array]:
@@ -40,9 +35,8 @@ def bspline_local(x: jax.Array, grid_start, grid_step, order: int = 3) -> tuple[
 
     Args:
       x: inputs, any shape S.
-      grid_start: first knot; scalar or array broadcastable against x (e.g. one per
-        input channel, shape (q,) for x of shape (N, q)).
-      grid_step: knot spacing (> 0); broadcastable like grid_start.
+      grid_start, grid_step: first knot and spacing (> 0), broadcastable against x (e.g.
+        one per input channel, (q,) for x of shape (N, q)).
       order: spline degree k (3 = cubic).
 
     Returns:
@@ -72,22 +66,11 @@ def bspline_local(x: jax.Array, grid_start, grid_step, order: int = 3) -> tuple[
 
 
 def bspline_basis(x: jax.Array, grid_start, grid_step, num_basis: int, order: int = 3) -> jax.Array:
-    """Dense B-spline basis on a uniform grid.
-
-    Basis j (0 <= j < num_basis) is the degree-``order`` B-spline on the knots
-    grid_start + (j + i) * grid_step, i = 0 .. order + 1; it is zero outside its support
-    (no extrapolation). Inside [grid_start + order * grid_step,
-    grid_start + num_basis * grid_step) the basis functions sum to one.
-
-    Args:
-      x: inputs, any shape S.
-      grid_start, grid_step: scalars or arrays broadcastable against x.
-      num_basis: static number of basis functions J.
-      order: spline degree k.
-
-    Returns:
-      x.shape + (num_basis,) array.
-    """
+    """Dense B-spline basis on a uniform grid: basis j < num_basis on the knots grid_start +
+    (j + i) * grid_step, i = 0 .. order + 1, zero outside its support (no extrapolation); they
+    sum to one inside [grid_start + order * grid_step, grid_start + num_basis * grid_step).
+    x: any shape S; grid_start, grid_step broadcastable against x; num_basis static (J).
+    Returns S + (J,)."""
     if not isinstance(num_basis, int) or num_basis < 1:
         raise ValueError(f"num_basis must be a positive int, got {num_basis!r}")
     first, values = bspline_local(x, grid_start, grid_step, order)
@@ -95,11 +78,8 @@ def bspline_basis(x: jax.Array, grid_start, grid_step, num_basis: int, order: in
 
 
 def dense_from_local(first: jax.Array, values: jax.Array, num_basis: int) -> jax.Array:
-    """Scatter the local form (``bspline_local``'s output) into the dense basis.
-
-    first: S int, values: S + (k + 1,) -> S + (num_basis,); basis functions outside
-    [0, num_basis) are dropped.
-    """
+    """The local form (first: S int, values: S + (k + 1,)) scattered into the dense basis
+    S + (num_basis,); basis functions outside [0, num_basis) are dropped."""
     offset = jnp.arange(num_basis, dtype=jnp.int32) - first[..., None]  # S + (J,)
     # Select values[offset] where 0 <= offset <= k; a sum of k + 1 compares fuses well.
     basis = jnp.zeros(offset.shape, values.dtype)

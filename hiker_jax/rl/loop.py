@@ -1,13 +1,12 @@
 """The Python training loop: builds everything, then only calls the jitted iteration,
-logs, checkpoints and stops on a non-finite loss. (Success is measured on the training
-episodes, per subtask; deterministic evaluation is evaluate.py's job.)
+logs, checkpoints and stops on a non-finite loss (success is that of the training episodes).
 
-    from hiker_jax import configs
-    from hiker_jax.rl.loop import train
     result = train(configs.get("skill1"), "runs/skill1")
+    results = train_seeds(configs.get("skill1"), ["runs/s0", "runs/s1"], [0, 1])  # one program
 """
 from __future__ import annotations
 
+import collections
 import dataclasses
 import json
 import os
@@ -246,13 +245,11 @@ class EpisodeWindow:
     max_steps / unroll_length iterations) and one interval's success rate swings between
     the short successful episodes and a wave of timeouts. Over a window as long as the
     episode cap every start time is represented: `*_window/` columns are the honest curve.
-    Until every world has played one episode cap (`episode_cap` decisions, given with each
-    interval as `world_decisions`: the worlds' age, which a resumed run carries on) they
-    are NaN: before that only the short (mostly successful) episodes have ended, so a
-    BC-started run would read ~100 % (a skill 2 fine-tune: 96-100 %, 45-50 % after). A
-    resumed run refills it from its metrics.csv (`logged_intervals`); without one (or one
-    from before its iteration column, or on processes other than 0) it reads NaN again
-    until its intervals span one cap."""
+    They are NaN until every world has played one episode cap (`episode_cap` decisions;
+    `world_decisions`, given with each interval, is the worlds' age): before that only the
+    short, mostly successful episodes have ended (a BC-started run would read ~100 %). A
+    resumed run refills it from its metrics.csv (`logged_intervals`); without one it reads
+    NaN again until its intervals span one cap."""
 
     def __init__(self, episode_cap: int = 0):
         self.episode_cap = int(episode_cap)
@@ -324,10 +321,8 @@ def logged_intervals(rows: list[dict], names: list[str], unroll_length: int, log
 
 def _refilled_window(window: EpisodeWindow, run_dir: str, config, start: int) -> EpisodeWindow:
     """A resumed run's window refilled from its metrics.csv up to the checkpoint's iteration,
-    so that its windowed columns are those of the uninterrupted run (up to rounding of the
-    return sums; exactly so where the checkpoint fell on a logged row, as with
-    checkpoint_every_iterations a multiple of log_every_iterations or a max_minutes stop:
-    the part of an interval before a checkpoint between rows was never logged)."""
+    so that its windowed columns are those of the uninterrupted run (exactly so where the
+    checkpoint fell on a logged row, as after a max_minutes stop)."""
     import csv
 
     path = os.path.join(run_dir, "metrics.csv")
@@ -367,27 +362,15 @@ def _scalars(config, history_sums: dict, count: int, window: Optional[EpisodeWin
     return out
 
 
-def train(
-    config: configs.TrainConfig,
-    run_dir: str,
-    *,
-    env=None,
-    demos: Optional[Demonstrations] = None,
-    agent=None,
-    resume: bool = False,
-    stop_after_iterations: Optional[int] = None,
-    progress: bool = True,
-    say=print,
-) -> TrainResult:
-    """Train `config` into run_dir (config.json, checkpoints/, metrics.csv, tensorboard/,
-    reward_curves.png). env/demos/agent default to the lab, its demonstration file and
-    the registry networks. resume: continue from run_dir's latest checkpoint.
-    stop_after_iterations: stop (with a checkpoint) after that many iterations in total,
-    as an interrupted run would. Raises TrainingDiverged on a non-finite loss."""
-    started = time.perf_counter()  # max_minutes counts from here: set-up, BC start, compiles
+_Setup = collections.namedtuple("_Setup", "config env agent trainer mesh demo_arrays demos_device total_iterations")
+
+
+def _set_up(config, run_dirs, env, demos, agent, resume, say) -> _Setup:
+    """Validate, refuse to overwrite, build env, demos, networks and trainer (writes nothing)."""
     configs.validate(config)
     if not resume:
-        _refuse_to_overwrite(run_dir)  # before anything is written or compiled
+        for run_dir in run_dirs:
+            _refuse_to_overwrite(run_dir)  # before anything is written or compiled
         if config.init_from:
             check_init_source(config.init_from)
     if config.backend == "auto" or config.num_envs is None:
@@ -401,13 +384,10 @@ def train(
         demos.check_compatible(env.observation_size, env.action_size, config.subtasks)
     mesh = parallel.make_mesh()
     configs.check_batch(config, config.num_envs, mesh.size)
-    per_iteration = config.num_envs * config.unroll_length
     total_iterations = configs.total_iterations(config)
     if agent is None:
         agent = actor_critic.build(config, env.observation_size, env.action_size, total_iterations)
-
     trainer = make_trainer(config, env, agent, config.num_envs, use_demos=demos is not None)
-    init, iteration, state_sh = parallel.compile_trainer(trainer, mesh)
     demo_arrays = demos.as_jax() if demos is not None else None
     if demo_arrays is not None and config.bc_demos and config.bc_strength > 0:
         bc_set = load_lab_demos(config, config.bc_demos)
@@ -415,98 +395,224 @@ def train(
         demo_arrays.update({"bc_" + k: v for k, v in bc_set.as_jax().items()})
         say(f"BC on {config.bc_demos} ({bc_set.num_steps} steps); GAIL on {config.demos}")
     demos_device = parallel.put_replicated(demo_arrays, mesh) if demo_arrays is not None else None
-
     say(f"config {config.name}:\n" + json.dumps(config.to_dict(), indent=2))
-    os.makedirs(run_dir, exist_ok=True)  # only now: a bad env, demo file or start bank wrote nothing
-    save_config(config, run_dir)
-    ckpt = checkpoint.Checkpointer(run_dir, keep=config.keep_checkpoints)
+    return _Setup(config, env, agent, trainer, mesh, demo_arrays, demos_device, total_iterations)
+
+
+def _check_pretrain_losses(losses: np.ndarray, run_dir: str, say) -> None:
+    if not np.all(np.isfinite(losses)):
+        raise TrainingDiverged(f"{run_dir}: bc_pretrain_loss is not finite (first bad step "
+                               f"{int(np.argmin(np.isfinite(losses)))}); stopped before training")
+    say(f"behaviour-cloning start: loss {losses[0]:.4g} -> {losses[-1]:.4g}")
+    _write_pretrain_curve(run_dir, losses)
+
+
+class RunBook:
+    """One run's host side: the log interval's sums, the episode window, the logger, its
+    checkpoints and the stop on a non-finite loss (`train_seeds` keeps one per seed)."""
+
+    def __init__(self, config, run_dir: str, ckpt, total_iterations: int, start: int, resume: bool,
+                 grid_now: dict, episode_cap: int, progress: bool):
+        self.config, self.run_dir, self.ckpt = config, run_dir, ckpt
+        self.per_iteration = config.num_envs * config.unroll_length
+        self.total_iterations = total_iterations
+        self.logger = RunLogger(run_dir, total_iterations * self.per_iteration, start * self.per_iteration, progress)
+        self.window = EpisodeWindow(episode_cap)
+        if resume:
+            self.window = _refilled_window(self.window, run_dir, config, start)
+        self.history, self.sums, self.count = [], {}, 0  # history: one dict of scalars per log
+        self.last_saved = start if resume else None
+        self.grid_now = grid_now
+
+    def record(self, it: int, metrics: dict, out_of_time: bool, state_of) -> None:
+        """Iteration `it`'s host metrics: warnings, the NaN stop (TrainingDiverged), the log
+        and, where due, a checkpoint of state_of() (called only then)."""
+        dykan.warn_newly_saturated(self.grid_now, metrics)
+        self.grid_now = metrics
+        bad = [k for k in LOSSES if k in metrics and not np.isfinite(metrics[k])]
+        if bad:
+            where = (f"{self.ckpt.directory}/{self.last_saved}" if self.last_saved is not None
+                     else "none (no checkpoint was written yet)")
+            raise TrainingDiverged(
+                f"{bad[0]} is {metrics[bad[0]]} at iteration {it} (env step "
+                f"{(it + 1) * self.per_iteration}); stopped. Last good checkpoint: {where}"
+            )
+        for key, value in metrics.items():
+            self.sums[key] = self.sums.get(key, 0.0) + np.asarray(value, np.float64)
+        self.count += 1
+        done = it + 1
+        steps = done * self.per_iteration
+        config = self.config
+        # a run stopped by max_minutes logs its partial interval too
+        if done % config.log_every_iterations == 0 or done == self.total_iterations or out_of_time:
+            scalars = _scalars(config, self.sums, self.count, self.window, done * config.unroll_length)
+            scalars["iteration"] = done
+            self.history.append({"env_steps": steps, **scalars})
+            self.logger.log(steps, scalars)
+            self.sums, self.count = {}, 0
+        else:
+            self.logger.advance(steps)
+        if done % config.checkpoint_every_iterations == 0 or done == self.total_iterations or out_of_time:
+            self.save(done, state_of())
+
+    def save(self, done: int, state) -> None:
+        if self.last_saved != done:
+            self.ckpt.save(done, state)
+            self.last_saved = done
+
+    def close(self) -> None:
+        self.logger.close()
+        self.ckpt.close()
+
+
+def train(config: configs.TrainConfig, run_dir: str, *, env=None, demos: Optional[Demonstrations] = None,
+          agent=None, resume: bool = False, stop_after_iterations: Optional[int] = None, progress: bool = True,
+          say=print) -> TrainResult:
+    """Train `config` into run_dir (config.json, checkpoints/, metrics.csv, tensorboard/,
+    reward_curves.png). env/demos/agent default to the lab, its demonstration file and
+    the registry networks. resume: continue from run_dir's latest checkpoint.
+    stop_after_iterations: stop (with a checkpoint) after that many iterations in total,
+    as an interrupted run would. Raises TrainingDiverged on a non-finite loss."""
+    return _train(config, [run_dir], [config.seed], False, env, demos, agent, resume, stop_after_iterations,
+                  progress, say)[0]
+
+
+def train_seeds(config: configs.TrainConfig, run_dirs: typing.Sequence[str],
+                seeds: Optional[typing.Sequence[int]] = None, *, env=None, demos: Optional[Demonstrations] = None,
+                agent=None, resume: bool = False, stop_after_iterations: Optional[int] = None,
+                progress: bool = True, say=print) -> list[TrainResult]:
+    """`train` for several seeds of one config in one compiled program: the TrainStates are
+    stacked on a leading seed axis and the iteration vmapped over it, so the GPU steps all
+    seeds' worlds as one batch and compiles once. run_dirs[k] gets seed k's run as `train`
+    writes it (its seed in config.json, checkpoints of a plain TrainState), so each can be
+    resumed, exported and evaluated on its own. Seed k's numbers are `train`'s with that
+    seed up to the float rounding of batched kernels. resume: continue all run_dirs (at one
+    iteration, their configs `config`'s but for the seed, which is read from them). A
+    non-finite loss in one seed stops all, the others saved first. One TrainResult a seed."""
+    run_dirs = list(run_dirs)
     if resume:
-        abstract = checkpoint.abstract_like(jax.eval_shape(trainer.init, jax.random.PRNGKey(0)), state_sh)
-        state = ckpt.restore(abstract)
-        say(f"resumed {run_dir} at iteration {int(state.iteration)}, env step {int(state.env_steps)}")
-    elif config.init_from:
-        state = init_learned_from(config.init_from, init(jax.random.PRNGKey(config.seed)), make_lab_env)
-        what = ("exported actor (weights, grid, log std, normaliser; fresh critics, discriminator, optimiser)"
-                if is_exported_policy(config.init_from) else
-                "latest checkpoint (networks, optimiser, normaliser, discriminator)")
-        say(f"initialised from {config.init_from}'s {what}; fresh worlds and counters")
+        loaded = [load_config(d) for d in run_dirs]
+        differ = [d for d, c in zip(run_dirs, loaded)
+                  if configs.program_part(c) != configs.program_part(dataclasses.replace(config, seed=c.seed))]
+        if differ:
+            raise configs.ConfigError(f"--resume: {', '.join(differ)} differ from {run_dirs[0]} beyond their seeds")
+        seeds = [c.seed for c in loaded]
+    seeds = [int(s) for s in (seeds or [])]
+    if len(run_dirs) != len(seeds) or len(set(run_dirs)) != len(run_dirs) or not seeds:
+        raise configs.ConfigError(f"train_seeds: one distinct run directory per seed (seeds {seeds}, "
+                                  f"run directories {run_dirs})")
+    return _train(config, run_dirs, seeds, True, env, demos, agent, resume, stop_after_iterations, progress, say)
+
+
+def seed_slice(state, k: int):
+    """Seed k's TrainState out of a seed-stacked one (train_seeds): a plain run's state."""
+    return jax.tree.map(lambda a: a[k], state)
+
+
+def _train(config, run_dirs, seeds, stacked, env, demos, agent, resume, stop_after_iterations, progress, say):
+    """train (stacked=False) and train_seeds (stacked on a seed axis)."""
+    started = time.perf_counter()  # max_minutes counts from here: set-up, BC start, compiles
+    setup = _set_up(dataclasses.replace(config, seed=seeds[0]), run_dirs, env, demos, agent, resume, say)
+    config, trainer, mesh, demos_device = setup.config, setup.trainer, setup.mesh, setup.demos_device
+    single_init, single_iteration, single_sh = parallel.compile_trainer(trainer, mesh)
+    if stacked:
+        init, pretrain, iteration, state_sh = parallel.compile_seeds(trainer, mesh, len(seeds))
+        pick = seed_slice
+
+        def stack(states):
+            return jax.device_put(jax.tree.map(lambda *xs: jnp.stack(xs), *states), state_sh)
+        keys = jnp.stack([jax.random.PRNGKey(s) for s in seeds])
     else:
-        state = init(jax.random.PRNGKey(config.seed))
-        if config.bc_pretrain_steps > 0 and demos_device is not None:
-            say(f"behaviour-cloning start: {config.bc_pretrain_steps} steps on "
-                f"{len(demo_arrays.get('bc_obs', demo_arrays['obs']))} demonstration steps")
-            state, pre = parallel.compile_pretrain(trainer, mesh)(state, demos_device)
-            losses = np.asarray(jax.device_get(pre["bc_pretrain_loss"]))
-            if not np.all(np.isfinite(losses)):
-                raise TrainingDiverged(f"bc_pretrain_loss is not finite (first bad step "
-                                       f"{int(np.argmin(np.isfinite(losses)))}); stopped before training")
-            say(f"behaviour-cloning start: loss {losses[0]:.4g} -> {losses[-1]:.4g}")
-            _write_pretrain_curve(run_dir, losses)
-        elif config.bc_pretrain_steps > 0:
-            say("bc_pretrain_steps ignored: this config uses no demonstrations "
-                "(bc_strength and gail_strength are 0)")
+        init, iteration, pretrain = single_init, single_iteration, parallel.compile_pretrain(trainer, mesh)
+        pick, stack, keys = (lambda state, k: state), (lambda states: states[0]), jax.random.PRNGKey(seeds[0])
+    configs_k = [dataclasses.replace(config, seed=s) for s in seeds]
+    for run_dir, c in zip(run_dirs, configs_k):
+        os.makedirs(run_dir, exist_ok=True)  # only now: a bad env, demo file or start bank wrote nothing
+        save_config(c, run_dir)
+    ckpts = [checkpoint.Checkpointer(d, keep=config.keep_checkpoints) for d in run_dirs]
+    if resume:
+        abstract = checkpoint.abstract_like(jax.eval_shape(trainer.init, jax.random.PRNGKey(0)), single_sh)
+        restored = [c.restore(abstract) for c in ckpts]
+        where = sorted({int(s.iteration) for s in restored})
+        if len(where) > 1:
+            raise configs.ConfigError(f"--resume {' '.join(run_dirs)}: the runs stopped at different "
+                                      f"iterations {where}; resume each on its own")
+        state = stack(restored)
+        say(f"resumed {', '.join(run_dirs)} at iteration {where[0]}, env step {int(restored[0].env_steps)}")
+    else:
+        state = init(keys)
+        if config.init_from:
+            state = stack([init_learned_from(config.init_from, pick(state, k), make_lab_env)
+                           for k in range(len(seeds))])
+            say(f"initialised from {config.init_from}'s {_init_from_what(config.init_from)}; fresh worlds and counters")
+        elif _announce_pretrain(config, setup, say):
+            state, pre = pretrain(state, demos_device)
+            losses = np.asarray(jax.device_get(pre["bc_pretrain_loss"])).reshape(len(seeds), -1)
+            for k, run_dir in enumerate(run_dirs):
+                _check_pretrain_losses(losses[k], run_dir, say)
 
     # DyKAN windows that reached max_basis: warned of here, once a layer (a resumed run did before)
-    grid_now = jax.device_get(agent.stats(state.params, state.net_state))
+    grid_now = jax.device_get(setup.agent.stats(state.params, state.net_state))
     if not resume:
         dykan.warn_newly_saturated({}, grid_now)
+    total_iterations = setup.total_iterations
     if stop_after_iterations is not None:
         total_iterations = min(total_iterations, stop_after_iterations)
-    start = int(state.iteration)
-    logger = RunLogger(run_dir, total_iterations * per_iteration, start * per_iteration, progress)
-    history: list[dict] = []
-    sums: dict = {}
-    count = 0
-    last_saved = start if resume else None
+    start = int(np.asarray(state.iteration).reshape(-1)[0])
     if start < total_iterations:
-        precision = getattr(getattr(env, "physics", None), "matmul_precision", None)  # MJX only
-        say(f"{total_iterations - start} iterations of {per_iteration} env steps "
-            f"({config.num_envs} worlds x {config.unroll_length}); the first one compiles."
+        precision = getattr(getattr(setup.env, "physics", None), "matmul_precision", None)  # MJX only
+        say(f"{total_iterations - start} iterations of {config.num_envs * config.unroll_length} env steps "
+            f"({config.num_envs} worlds x {config.unroll_length}"
+            + (f", x {len(seeds)} seeds in one program" if stacked else "") + "); the first one compiles."
             + (f" MJX physics at matmul precision {precision!r}." if precision else ""))
-    cap = getattr(env, "max_steps", 0) or 0  # episode cap, decisions (lab: 800 / 2400)
-    window = EpisodeWindow(cap)
-    if resume:
-        window = _refilled_window(window, run_dir, config, start)
+    cap = getattr(setup.env, "max_steps", 0) or 0  # episode cap, decisions (lab: 800 / 2400)
+    books = [RunBook(c, d, ck, total_iterations, start, resume, pick(grid_now, k), cap, progress and k == 0)
+             for k, (c, d, ck) in enumerate(zip(configs_k, run_dirs, ckpts))]
     try:
         for it in range(start, total_iterations):
             state, metrics = iteration(state, demos_device)
             metrics = jax.device_get(metrics)
-            dykan.warn_newly_saturated(grid_now, metrics)
-            grid_now = metrics
-            bad = [k for k in LOSSES if k in metrics and not np.isfinite(metrics[k])]
-            if bad:
-                where = (f"{ckpt.directory}/{last_saved}" if last_saved is not None
-                         else "none (no checkpoint was written yet)")
-                raise TrainingDiverged(
-                    f"{bad[0]} is {metrics[bad[0]]} at iteration {it} (env step "
-                    f"{(it + 1) * per_iteration}); stopped. Last good checkpoint: {where}"
-                )
-            for key, value in metrics.items():
-                sums[key] = sums.get(key, 0.0) + np.asarray(value, np.float64)
-            count += 1
-            done_iterations = it + 1
-            steps = done_iterations * per_iteration
-            out_of_time = (config.max_minutes is not None
-                           and time.perf_counter() - started > 60.0 * config.max_minutes)
-            # a run stopped by max_minutes logs its partial interval too
-            if (done_iterations % config.log_every_iterations == 0
-                    or done_iterations == total_iterations or out_of_time):
-                scalars = _scalars(config, sums, count, window, done_iterations * config.unroll_length)
-                scalars["iteration"] = done_iterations
-                history.append({"env_steps": steps, **scalars})
-                logger.log(steps, scalars)
-                sums, count = {}, 0
-            else:
-                logger.advance(steps)
-            if (done_iterations % config.checkpoint_every_iterations == 0
-                    or done_iterations == total_iterations or out_of_time):
-                ckpt.save(done_iterations, state)
-                last_saved = done_iterations
+            out_of_time = config.max_minutes is not None and time.perf_counter() - started > 60.0 * config.max_minutes
+            diverged = {}  # seed index -> its TrainingDiverged
+            for k, book in enumerate(books):
+                try:
+                    book.record(it, pick(metrics, k), out_of_time, lambda k=k: pick(state, k))
+                except TrainingDiverged as err:
+                    diverged[k] = err
+            if diverged and not stacked:
+                raise diverged[0]
+            if diverged:
+                healthy = [k for k in range(len(seeds)) if k not in diverged]
+                for k in healthy:
+                    books[k].save(it + 1, pick(state, k))
+                raise TrainingDiverged("; ".join(f"{run_dirs[k]}: {diverged[k]}" for k in diverged) + (
+                    f". Saved the other runs at iteration {it + 1} (continue each with --resume): "
+                    + ", ".join(run_dirs[k] for k in healthy) if healthy else ""))
             if out_of_time:
-                say(f"max_minutes={config.max_minutes} reached after iteration {done_iterations} "
-                    f"(env step {steps}); stopped with a checkpoint (continue with --resume {run_dir}).")
+                done = it + 1
+                say(f"max_minutes={config.max_minutes} reached after iteration {done} (env step "
+                    f"{done * config.num_envs * config.unroll_length}); stopped with a checkpoint "
+                    f"(continue with --resume {' '.join(run_dirs)}).")
                 break
     finally:
-        logger.close()
-        ckpt.close()
-    return TrainResult(state=state, history=history, run_dir=run_dir)
+        for book in books:
+            book.close()
+    return [TrainResult(state=pick(state, k), history=b.history, run_dir=b.run_dir) for k, b in enumerate(books)]
+
+
+def _init_from_what(source: str) -> str:
+    return ("exported actor (weights, grid, log std, normaliser; fresh critics, discriminator, optimiser)"
+            if is_exported_policy(source) else "latest checkpoint (networks, optimiser, normaliser, discriminator)")
+
+
+def _announce_pretrain(config, setup: _Setup, say) -> bool:
+    """Whether the run starts with behaviour cloning (and say so)."""
+    if config.bc_pretrain_steps > 0 and setup.demos_device is not None:
+        arrays = setup.demo_arrays
+        say(f"behaviour-cloning start: {config.bc_pretrain_steps} steps on "
+            f"{len(arrays.get('bc_obs', arrays['obs']))} demonstration steps")
+        return True
+    if config.bc_pretrain_steps > 0:
+        say("bc_pretrain_steps ignored: this config uses no demonstrations "
+            "(bc_strength and gail_strength are 0)")
+    return False
