@@ -11,7 +11,8 @@
 # DEADLINE=S: no run starts after S - 240 s (a cold compile: ~150), each stops by S - 30, and
 # none is evaluated.
 # MERGE=BUNDLE (an earlier .runs.json.gz): its runs are skipped and packed with the new ones.
-# TOGETHER=1: a variant's fresh seeds train in one program (train.py --seeds), first.
+# TOGETHER=1: a variant's fresh seeds train in one program (train.py --seeds), first; so do its
+# runs stopped short (train.py --resume RUNS).
 # EVAL_EPISODES=N (default 100 on a GPU, 0 on a CPU): each last checkpoint played N episodes
 # per manipulation at 0.5 cm (hiker_jax.skill_eval, RUN/skill_eval.json, packed) on
 # EVAL_BACKEND (default BACKEND; GPU runs copied here: BACKEND=mjx EVAL_BACKEND=mujoco JOBS=2).
@@ -77,19 +78,31 @@ one_run() {  # RUN_DIR: train or resume it (RUN_DIR/train.log; wall_s: in all)
   finished "$run" || { echo "$run: stopped short"; return; }
   [ -z "${TAR:-}" ] || { export_run "$run" && tar_finished; }
 }
-together() {  # VARIANT: its fresh runs (no log) in one program; their walls are the program's
-  local v="$1" p="$root/${chain}_$1_seed" r s seeds="" m="$minutes" start=$SECONDS left log
-  for r in $todo; do [[ $r == ${p}* ]] && [ ! -f "$r/train.log" ] && [ ! -f "$r.log" ] && seeds="$seeds ${r##*_seed}"; done
-  [ $(echo $seeds | wc -w) -ge 2 ] || return 0
+together() {  # VARIANT: its fresh runs (no log), then its runs stopped short, each set in one program
+  local p="$root/${chain}_$1_seed" r fresh="" stopped=""
+  for r in $todo; do [[ $r == ${p}* ]] || continue
+    if [ ! -f "$r/train.log" ] && [ ! -f "$r.log" ]; then fresh="$fresh $r"
+    elif ls "$r/checkpoints" 2>/dev/null | grep -qx "[0-9]*"; then stopped="$stopped $r"; fi
+  done
+  [ $(echo $fresh | wc -w) -lt 2 ] || group "$1" "$fresh"
+  [ $(echo $stopped | wc -w) -lt 2 ] || group "$1" "$stopped" resume
+}
+group() {  # VARIANT "RUNS" [resume]: one train.py (--seeds, or --resume RUNS); each log its done line
+  local p="$root/${chain}_$1_seed" r seeds="" m="$minutes" start=$SECONDS left log="$root/${chain}_$1_group.log" args
+  for r in $2; do seeds="$seeds ${r##*_seed}"; done
   if [ "$deadline" -gt 0 ]; then left=$((deadline + t0 - $(date +%s)))
     [ "$left" -ge 240 ] || { echo "${p}{$seeds }: not started ($left s to DEADLINE)"; return; }
     m=$(python3 -c "print(round(min($minutes, ($left - 30) / 60), 2))")
   fi
-  log="${p}s.log"; for s in $seeds; do rm -rf "$p$s"; done
-  python3 train.py --config "${chain}_$v" --seeds $seeds --out "$p{seed}" --no-progress --set $common max_minutes=$m > "$log" 2>&1
-  for s in $seeds; do r="$p$s"; mkdir -p "$r"
-    { grep -v "^done: " "$log"; grep -F "done: $r (" "$log"; echo "seeds$seeds in one program"
-      echo "wall_s $((SECONDS - start))"; } > "$r/train.log"
+  if [ -n "${3:-}" ]; then args="--resume$2 --no-progress --set max_minutes=$m"  # stopped at one iteration, or exit 2
+    for r in $2; do [ -f "$r/train.log" ] && mv "$r/train.log" "$r.log"; echo "resumed: $args" >> "$r.log"; rm -rf "$r/export"; done
+  else args="--config ${chain}_$1 --seeds$seeds --out $p{seed} --no-progress --set $common max_minutes=$m"
+    for r in $2; do rm -rf "$r" "$r.log"; done; fi
+  python3 train.py $args > "$log" 2>&1
+  for r in $2; do mkdir -p "$r"
+    { cat "$r.log" 2>/dev/null; grep -v "^done: " "$log"; grep -F "done: $r (" "$log"; echo "seeds$seeds in one program"
+      echo "wall_s $(( $(grep "^wall_s" "$r.log" 2>/dev/null | tail -1 | cut -d' ' -f2) + SECONDS - start ))"
+    } > "$r/train.log"; rm -f "$r.log"
     echo "$r: $(grep -c . "$r/metrics.csv" 2>/dev/null) rows, $((SECONDS - start)) s (seeds$seeds together)"
     finished "$r" || { echo "$r: stopped short"; continue; }
     [ -z "${TAR:-}" ] || export_run "$r"

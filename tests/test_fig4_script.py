@@ -140,29 +140,34 @@ else:
 
 
 def test_fig4_script_trains_a_variants_fresh_seeds_in_one_program(tmp_path, monkeypatch):
-    """TOGETHER=1: the fresh seeds go to one `train.py --seeds` (each run's train.log with
-    its own done line), a run stopped short is resumed on its own; all are tarred and packed."""
+    """TOGETHER=1: the fresh seeds go to one `train.py --seeds`, the runs stopped short to one
+    `train.py --resume RUNS` (each run's train.log with its own done line, walls summed); all
+    are tarred and packed."""
     monkeypatch.chdir(tmp_path)
     _stand_in_train(f"""print("args:", " ".join(args))
-pattern = run
-for seed in [int(s) for s in args[args.index("--seeds") + 1:args.index("--out")]] if "--seeds" in args else [None]:
-    run = pattern.replace("{{seed}}", str(seed))
+if "--resume" in args:
+    runs = args[args.index("--resume") + 1:args.index("--no-progress")]
+else:
+    runs = [run.replace("{{seed}}", s) for s in args[args.index("--seeds") + 1:args.index("--out")]]
+for run in runs:
     seed = int(run.rsplit("_seed", 1)[1])
     shutil.copytree({POLICY!r}, os.path.join(run, "export"))
     leave_run_files()
     print(f"done: {{run}} (env steps 600320)")
 """)
-    os.makedirs(os.path.join(RUN.format(2), "checkpoints", "234"))
-    open(os.path.join(RUN.format(2), "train.log"), "w").write(f"done: {RUN.format(2)} (env steps 300160)\nwall_s 50\n")
-    out = _fig4({"TOGETHER": "1", "TAR": "runs.tgz"}, "skill2", "0 1 2", "9", "mlp")
-    assert out.count("s (seeds 0 1 together)") == 2 and "stopped short" not in out, out
-    for seed in (0, 1):
+    for seed in (2, 3):
+        os.makedirs(os.path.join(RUN.format(seed), "checkpoints", "234"))
+        open(os.path.join(RUN.format(seed), "train.log"), "w").write(f"done: {RUN.format(seed)} (env steps 300160)\nwall_s 50\n")
+    out = _fig4({"TOGETHER": "1", "TAR": "runs.tgz"}, "skill2", "0 1 2 3", "9", "mlp")
+    assert out.count("s (seeds 0 1 together)") == 2 and out.count("s (seeds 2 3 together)") == 2, out
+    assert "stopped short" not in out and "0 to train" not in out
+    for seed in (0, 1, 2, 3):
         log = open(os.path.join(RUN.format(seed), "train.log")).read()
-        assert "args: --config skill2_mlp --seeds 0 1 --out runs/fig4/skill2_mlp_seed{seed} --no-progress" in log
-        assert [line for line in log.splitlines() if line.startswith("done:")] == [
-            f"done: {RUN.format(seed)} (env steps 600320)"]
-        assert log.splitlines()[-2] == "seeds 0 1 in one program" and log.splitlines()[-1].startswith("wall_s ")
-    assert f"args: --resume {RUN.format(2)}" in open(os.path.join(RUN.format(2), "train.log")).read()
+        args = ("--config skill2_mlp --seeds 0 1 --out runs/fig4/skill2_mlp_seed{seed} --no-progress" if seed < 2 else
+                f"--resume {RUN.format(2)} {RUN.format(3)} --no-progress --set max_minutes=9")
+        assert f"args: {args}" in log and log.splitlines()[-2] == f"seeds {' '.join(map(str, (0, 1) if seed < 2 else (2, 3)))} in one program"
+        assert [line for line in log.splitlines() if line.startswith("done:")][-1] == f"done: {RUN.format(seed)} (env steps 600320)"
+        assert log.count("done:") == (1 if seed < 2 else 2) and int(log.splitlines()[-1].split()[1]) >= (50 if seed > 1 else 0)
     names = tarfile.open("runs.tgz").getnames()
-    assert all(f"{RUN.format(s)}/export/policy.msgpack" in names for s in (0, 1, 2))
-    assert analysis.bundle_run_paths(os.path.join("out", "fig4_skill2.runs.json.gz")) == [RUN.format(s) for s in (0, 1, 2)]
+    assert all(f"{RUN.format(s)}/export/policy.msgpack" in names for s in (0, 1, 2, 3))
+    assert analysis.bundle_run_paths(os.path.join("out", "fig4_skill2.runs.json.gz")) == [RUN.format(s) for s in range(4)]
