@@ -399,11 +399,11 @@ def _set_up(config, run_dirs, env, demos, agent, resume, say) -> _Setup:
     return _Setup(config, env, agent, trainer, mesh, demo_arrays, demos_device, total_iterations)
 
 
-def _check_pretrain_losses(losses: np.ndarray, run_dir: str, say) -> None:
+def _check_pretrain_losses(losses, run_dir: str, say, where="") -> None:
     if not np.all(np.isfinite(losses)):
         raise TrainingDiverged(f"{run_dir}: bc_pretrain_loss is not finite (first bad step "
                                f"{int(np.argmin(np.isfinite(losses)))}); stopped before training")
-    say(f"behaviour-cloning start: loss {losses[0]:.4g} -> {losses[-1]:.4g}")
+    say(f"behaviour-cloning start{where}: loss {losses[0]:.4g} -> {losses[-1]:.4g}")
     _write_pretrain_curve(run_dir, losses)
 
 
@@ -549,7 +549,7 @@ def _train(config, run_dirs, seeds, stacked, env, demos, agent, resume, stop_aft
             state, pre = pretrain(state, demos_device)
             losses = np.asarray(jax.device_get(pre["bc_pretrain_loss"])).reshape(len(seeds), -1)
             for k, run_dir in enumerate(run_dirs):
-                _check_pretrain_losses(losses[k], run_dir, say)
+                _check_pretrain_losses(losses[k], run_dir, say, f" ({run_dir})" * stacked)
 
     # DyKAN windows that reached max_basis: warned of here, once a layer (a resumed run did before)
     grid_now = jax.device_get(setup.agent.stats(state.params, state.net_state))
