@@ -141,7 +141,7 @@ def test_a_saturated_dykan_window_is_warned_of_once_a_layer(tmp_path, caplog):
     with caplog.at_level(logging.WARNING, logger="hiker_jax.nn.dykan"):
         result = train(config, str(tmp_path / "run"), env=env, demos=demos, agent=agent, progress=False, say=lambda m: None)
     layers = [f"{role}/layer_{i}" for role in ("actor", "critic_e", "critic_i") for i in (0, 1)]
-    warned = [r.getMessage().split(":")[0] for r in caplog.records]
+    warned = [r.getMessage().split(":")[0] for r in caplog.records if r.name == "hiker_jax.nn.dykan"]  # not orbax's
     assert sorted(warned) == sorted(f"DyKAN layer {layer}" for layer in layers)  # once each, 4 iterations
     assert all(result.history[-1][f"{layer}/saturated"] == 1 for layer in layers)
 
