@@ -1,5 +1,5 @@
-"""Seeds in one program (loop.train_seeds): seed k's run is `train`'s with seed k (up to
-batched rounding) in its own folder, resumable together or alone; one seed's NaN saves the others."""
+"""loop.train_seeds: seed k's run is `train`'s with seed k (up to batched rounding), in its
+own folder, resumable together or alone; one seed's NaN saves the others."""
 import dataclasses
 import shutil
 
@@ -40,8 +40,8 @@ def test_seeds_in_one_program_are_the_runs_each_seed_makes_alone(kw, tmp_path):
     for k in (0, 1):
         alone = train(**dict(kw, config=dataclasses.replace(kw["config"], seed=k)), run_dir=str(tmp_path / f"a{k}"))
         _close(together[k].state, alone.state)
-        _close([[r[m] for m in ("success/mean", "loss", "bc_loss", "disc_bce")] for r in together[k].history],
-               [[r[m] for m in ("success/mean", "loss", "bc_loss", "disc_bce")] for r in alone.history])
+        _close(*([[r[m] for m in ("success/mean", "loss", "bc_loss", "disc_bce")] for r in run.history]
+                 for run in (together[k], alone)))
         assert load_config(dirs[k]).seed == k and len(together[k].history) == 4
         _close(_restore(dirs[k], kw), together[k].state, exact=True)  # a plain run's checkpoint
     assert not all(map(np.allclose, *(jax.tree.leaves(together[k].state.params) for k in (0, 1))))
@@ -52,14 +52,13 @@ def test_seeds_in_one_program_are_the_runs_each_seed_makes_alone(kw, tmp_path):
 
 def test_seeds_resume_together_exactly_and_alone_closely(kw, tmp_path):
     whole = train_seeds(run_dirs=[str(tmp_path / "w0"), str(tmp_path / "w1")], seeds=[0, 1], **kw)
-    dirs = [str(tmp_path / "p0"), str(tmp_path / "p1")]
+    dirs = [str(tmp_path / f"p{k}") for k in (0, 1)]
     train_seeds(run_dirs=dirs, seeds=[0, 1], stop_after_iterations=2, **kw)
     shutil.copytree(dirs[1], tmp_path / "p1_alone")
     for k, resumed in enumerate(train_seeds(run_dirs=dirs, resume=True, **kw)):  # seeds read from the runs
         _close(whole[k].state, resumed.state, exact=True)
-    alone = train(**dict(kw, config=dataclasses.replace(kw["config"], seed=1)), run_dir=str(tmp_path / "p1_alone"),
-                  resume=True)
-    _close(alone.state, whole[1].state)
+    _close(train(**dict(kw, config=dataclasses.replace(kw["config"], seed=1)), run_dir=str(tmp_path / "p1_alone"),
+                 resume=True).state, whole[1].state)
     with pytest.raises(configs.ConfigError, match="beyond their seeds"):
         train_seeds(run_dirs=dirs, resume=True, **dict(kw, config=dataclasses.replace(kw["config"], gamma=0.5)))
 
@@ -75,3 +74,4 @@ def test_a_nan_in_one_seed_stops_all_and_saves_the_others(kw, tmp_path):
     with pytest.raises(TrainingDiverged, match=r"s1: .*is nan at iteration 2 .*Saved the other runs at iteration 3 .*s0$"):
         train_seeds(run_dirs=dirs, resume=True, **kw)
     assert [checkpoint.Checkpointer(d).latest_step() for d in dirs] == [3, 2]
+

@@ -312,6 +312,19 @@ def test_kan_agents_refit_their_grids_ten_times_in_the_first_half(iterations):
     assert refit_steps[-1] <= iterations * per_iteration // 2
 
 
+def test_kan_grid_stats_are_read_per_seed_in_train_seeds(tmp_path):
+    """KAN stats reduce over channels: read per seed."""
+    from hiker_jax.rl.loop import load_config, train_seeds
+    from toy_env import toy_setup
+
+    env, demos = toy_setup()
+    config = small_config("skill1_kan_frozen", hidden=(8,), bc_pretrain_steps=0)
+    agent = actor_critic.build(config, env.observation_size, env.action_size, 4)
+    out = train_seeds(config, [str(tmp_path / "k0"), str(tmp_path / "k1")], [0, 1], env=env, demos=demos, agent=agent,
+                      stop_after_iterations=0, progress=False, say=print)
+    assert [int(r.state.iteration) for r in out] == [0, 0] and load_config(str(tmp_path / "k1")).seed == 1
+
+
 def test_episode_window_reads_nan_until_the_worlds_have_played_one_episode_cap():
   """The windowed success is NaN until the worlds have played `episode_cap` decisions
   (before that only short episodes have ended), then the ratio of the window's sums over

@@ -481,14 +481,13 @@ def train_seeds(config: configs.TrainConfig, run_dirs: typing.Sequence[str],
                 seeds: Optional[typing.Sequence[int]] = None, *, env=None, demos: Optional[Demonstrations] = None,
                 agent=None, resume: bool = False, stop_after_iterations: Optional[int] = None,
                 progress: bool = True, say=print) -> list[TrainResult]:
-    """`train` for several seeds of one config in one compiled program: the TrainStates are
-    stacked on a leading seed axis and the iteration vmapped over it, so the GPU steps all
-    seeds' worlds as one batch and compiles once. run_dirs[k] gets seed k's run as `train`
-    writes it (its seed in config.json, checkpoints of a plain TrainState), so each can be
-    resumed, exported and evaluated on its own. Seed k's numbers are `train`'s with that
-    seed up to the float rounding of batched kernels. resume: continue all run_dirs (at one
-    iteration, their configs `config`'s but for the seed, which is read from them). A
-    non-finite loss in one seed stops all, the others saved first. One TrainResult a seed."""
+    """`train` for several seeds in one program: TrainStates stacked on a leading seed axis,
+    the iteration vmapped over it (one compile, all seeds' worlds one batch). run_dirs[k]
+    gets seed k's run as `train` writes it (its seed in config.json, a plain TrainState's
+    checkpoints), resumable, exportable and evaluable alone; its numbers are `train`'s up to
+    batched float rounding. resume: continue all run_dirs (at one iteration, configs
+    `config`'s but for the seed, read from them). A non-finite loss in one seed stops all,
+    the others saved first. One TrainResult a seed."""
     run_dirs = list(run_dirs)
     if resume:
         loaded = [load_config(d) for d in run_dirs]
@@ -514,7 +513,6 @@ def _train(config, run_dirs, seeds, stacked, env, demos, agent, resume, stop_aft
     started = time.perf_counter()  # max_minutes counts from here: set-up, BC start, compiles
     setup = _set_up(dataclasses.replace(config, seed=seeds[0]), run_dirs, env, demos, agent, resume, say)
     config, trainer, mesh, demos_device = setup.config, setup.trainer, setup.mesh, setup.demos_device
-    single_init, single_iteration, single_sh = parallel.compile_trainer(trainer, mesh)
     if stacked:
         init, pretrain, iteration, state_sh = parallel.compile_seeds(trainer, mesh, len(seeds))
         pick = seed_slice
@@ -523,7 +521,8 @@ def _train(config, run_dirs, seeds, stacked, env, demos, agent, resume, stop_aft
             return jax.device_put(jax.tree.map(lambda *xs: jnp.stack(xs), *states), state_sh)
         keys = jnp.stack([jax.random.PRNGKey(s) for s in seeds])
     else:
-        init, iteration, pretrain = single_init, single_iteration, parallel.compile_pretrain(trainer, mesh)
+        init, iteration, _ = parallel.compile_trainer(trainer, mesh)
+        pretrain = parallel.compile_pretrain(trainer, mesh)
         pick, stack, keys = (lambda state, k: state), (lambda states: states[0]), jax.random.PRNGKey(seeds[0])
     configs_k = [dataclasses.replace(config, seed=s) for s in seeds]
     for run_dir, c in zip(run_dirs, configs_k):
@@ -531,6 +530,7 @@ def _train(config, run_dirs, seeds, stacked, env, demos, agent, resume, stop_aft
         save_config(c, run_dir)
     ckpts = [checkpoint.Checkpointer(d, keep=config.keep_checkpoints) for d in run_dirs]
     if resume:
+        single_sh = parallel.compile_trainer(trainer, mesh)[2]  # a run's checkpoint holds one seed
         abstract = checkpoint.abstract_like(jax.eval_shape(trainer.init, jax.random.PRNGKey(0)), single_sh)
         restored = [c.restore(abstract) for c in ckpts]
         where = sorted({int(s.iteration) for s in restored})
@@ -552,7 +552,8 @@ def _train(config, run_dirs, seeds, stacked, env, demos, agent, resume, stop_aft
                 _check_pretrain_losses(losses[k], run_dir, say, f" ({run_dir})" * stacked)
 
     # DyKAN windows that reached max_basis: warned of here, once a layer (a resumed run did before)
-    grid_now = jax.device_get(setup.agent.stats(state.params, state.net_state))
+    stats = jax.vmap(setup.agent.stats) if stacked else setup.agent.stats  # (KAN's reduce over channels)
+    grid_now = jax.device_get(stats(state.params, state.net_state))
     if not resume:
         dykan.warn_newly_saturated({}, grid_now)
     total_iterations = setup.total_iterations
