@@ -11,8 +11,8 @@
 # DEADLINE=S: no run starts after S - 240 s (a cold compile: ~150), each stops by S - 30, and
 # none is evaluated.
 # MERGE=BUNDLE (an earlier .runs.json.gz): its runs are skipped and packed with the new ones.
-# TOGETHER=1: a variant's fresh seeds train in one program (train.py --seeds), first; so do its
-# runs stopped short (train.py --resume RUNS).
+# TOGETHER=1 (default with mjx): a variant's fresh seeds train in one program (train.py --seeds),
+# first; so do its runs stopped short (train.py --resume RUNS). TOGETHER=0: one process a run.
 # EVAL_EPISODES=N (default 100 on a GPU, 0 on a CPU): each last checkpoint played N episodes
 # per manipulation at 0.5 cm (hiker_jax.skill_eval, RUN/skill_eval.json, packed) on
 # EVAL_BACKEND (default BACKEND; GPU runs copied here: BACKEND=mjx EVAL_BACKEND=mujoco JOBS=2).
@@ -98,12 +98,12 @@ group() {  # VARIANT "RUNS" [resume]: one train.py (--seeds, or --resume RUNS); 
     for r in $2; do [ -f "$r/train.log" ] && mv "$r/train.log" "$r.log"; echo "resumed: $args" >> "$r.log"; rm -rf "$r/export"; done
   else args="--config ${chain}_$1 --seeds$seeds --out $p{seed} --no-progress --set $common max_minutes=$m"
     for r in $2; do rm -rf "$r" "$r.log"; done; fi
-  python3 train.py $args > "$log" 2>&1
+  python3 train.py $args > "$log" 2>&1; local wall=$((SECONDS - start))  # the group's, each run's
   for r in $2; do mkdir -p "$r"
     { cat "$r.log" 2>/dev/null; grep -v "^done: " "$log"; grep -F "done: $r (" "$log"; echo "seeds$seeds in one program"
-      echo "wall_s $(( $(grep "^wall_s" "$r.log" 2>/dev/null | tail -1 | cut -d' ' -f2) + SECONDS - start ))"
+      echo "wall_s $(( $(grep "^wall_s" "$r.log" 2>/dev/null | tail -1 | cut -d' ' -f2) + wall ))"
     } > "$r/train.log"; rm -f "$r.log"
-    echo "$r: $(grep -c . "$r/metrics.csv" 2>/dev/null) rows, $((SECONDS - start)) s (seeds$seeds together)"
+    echo "$r: $(grep -c . "$r/metrics.csv" 2>/dev/null) rows, $wall s (seeds$seeds together)"
     finished "$r" || { echo "$r: stopped short"; continue; }
     [ -z "${TAR:-}" ] || export_run "$r"
   done; rm -f "$log"; [ -z "${TAR:-}" ] || tar_finished
@@ -129,7 +129,7 @@ tar_finished() {  # exported runs in $TAR (locked: two may end at once)
 }
 eval_backend="${EVAL_BACKEND:-$backend}"
 export -f finished one_run eval_run export_run tar_runs tar_finished; export common backend eval_episodes eval_backend runs TAR steps minutes
-if [ "${TOGETHER:-0}" = 1 ]; then for v in $variants; do together "$v"; done
+if [ "${TOGETHER:-$([ "$backend" = mjx ] && echo 1)}" = 1 ]; then for v in $variants; do together "$v"; done
   todo=$(for r in $todo; do finished "$r" || echo "$r"; done); n=$(echo $todo | wc -w); fi
 [ "$n" -gt 0 ] && echo $todo | tr ' ' '\n' | xargs -P "$jobs" -I{} bash -c 'one_run {}'
 ev=$(for r in $todo $evals; do finished "$r" && echo "$r"; done)  # (none under DEADLINE)

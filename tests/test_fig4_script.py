@@ -168,6 +168,8 @@ for run in runs:
         assert f"args: {args}" in log and log.splitlines()[-2] == f"seeds {' '.join(map(str, (0, 1) if seed < 2 else (2, 3)))} in one program"
         assert [line for line in log.splitlines() if line.startswith("done:")][-1] == f"done: {RUN.format(seed)} (env steps 600320)"
         assert log.count("done:") == (1 if seed < 2 else 2) and int(log.splitlines()[-1].split()[1]) >= (50 if seed > 1 else 0)
+    walls = [int(open(os.path.join(RUN.format(s), "train.log")).read().split()[-1]) for s in range(4)]
+    assert walls[0] == walls[1] and walls[2] == walls[3], walls  # the group's wall, not its exports'
     names = tarfile.open("runs.tgz").getnames()
     assert all(f"{RUN.format(s)}/export/policy.msgpack" in names for s in (0, 1, 2, 3))
     assert analysis.bundle_run_paths(os.path.join("out", "fig4_skill2.runs.json.gz")) == [RUN.format(s) for s in range(4)]
