@@ -1,15 +1,13 @@
 # %% [markdown]
-# # The chemistry lab: start scenes, stepping, state S and its noise, the scripted expert
+# # The chemistry lab: scenes, stepping, state S, noise, the expert
 #
 # `envs.lab.LabEnv` is the lab of ROMAN / HIKER built from MuJoCo primitives. The same
 # task code runs on MJX (`backend="mjx"`, GPU) and on C MuJoCo (`backend="mujoco"`, used
-# here: fast on a CPU). This notebook renders the start scene of every manipulation
-# (skill episodes) and of every evaluation case (long-horizon episodes), steps the lab,
-# shows the state S the policies see and what the observation noise does to it, and
-# plays the scripted expert through a long-horizon case.
+# here: fast on a CPU). Below: the start scenes of the seven manipulations and of the
+# seven cases, stepping, the state S and its noise, and the scripted expert.
 #
-# Figures are written to `HIKER_FIGURES` (default `docs/figures`); `HIKER_NB_SMALL=1`
-# (the test suite) shortens the episodes and samples.
+# Figures go to `HIKER_FIGURES` (default `docs/figures`); `HIKER_NB_SMALL=1` (tests)
+# shortens the episodes and samples.
 
 # %%
 import os
@@ -18,9 +16,9 @@ if os.path.basename(os.getcwd()) == "notebooks" and os.path.isdir("../hiker_jax"
     os.chdir("..")  # Jupyter starts in notebooks/; paths are from the root
 SMALL = os.environ.get("HIKER_NB_SMALL") == "1"
 FIGURES = os.environ.get("HIKER_FIGURES", "docs/figures")
-FRAME = (240, 180) if not SMALL else (160, 120)  # rendered frame width, height (pixels)
-NOISE_SAMPLES = 40 if SMALL else 400  # noisy observations of one state per noise level
-EXPERT_CASE = 7  # the long-horizon case the expert plays (7: all seven manipulations)
+FRAME = (240, 180) if not SMALL else (160, 120)  # frame width, height (pixels)
+NOISE_SAMPLES = 40 if SMALL else 400  # noisy observations of a state per level
+EXPERT_CASE = 7  # the case the expert plays
 EXPERT_DECISIONS = 40 if SMALL else None  # None: to the end of the episode
 SEED = 0
 
@@ -41,23 +39,23 @@ key = jax.random.PRNGKey(SEED)
 # %% [markdown]
 # ## Start scenes of the seven manipulations
 # A skill episode of manipulation l starts with the manipulations before it already done
-# (built directly, not played). An env over all seven draws the manipulation per episode:
-# one compiled reset of a batch of worlds, and the first world of each manipulation shown.
+# (built, not played): one compiled reset of a batch over all seven, the first world of
+# each manipulation shown.
 
 # %%
 env = LabEnv(subtasks=SUBTASKS, noise_cm=0.5, backend="mujoco")
 pool_keys = jax.random.split(key, 16 * len(SUBTASKS))
 pool = jax.jit(jax.vmap(env.reset))(pool_keys)
 drawn = np.asarray(pool.info["subtask"])
-first = {l: int(np.flatnonzero(drawn == l)[0]) for l in SUBTASKS}  # every manipulation is drawn here
+first = {l: int(np.flatnonzero(drawn == l)[0]) for l in SUBTASKS}
 frames = render(env, np.asarray(pool.pipeline_state.physics.view.qpos)[[first[l] for l in SUBTASKS]],
                 width=FRAME[0], height=FRAME[1])
 fig = plots.plot_frames(frames, [f"skill episode {l}: {NAMES[l]}" for l in SUBTASKS], cols=4)
-plots.show(fig, f"{FIGURES}/lab_subtask_starts.png", colors=48)  # rendered frames: 48 colours look the same, a quarter smaller
+plots.show(fig, f"{FIGURES}/lab_subtask_starts.png", colors=48)  # 48 colours: look the same, a quarter smaller
 
 # %% [markdown]
 # ## Start scenes of the seven evaluation cases
-# Case c needs the last c manipulations (case 1: only Button; case 7: all of them). The
+# Case c needs the last c manipulations (1: Button alone; 7: all). The
 # case is data of the reset (`reset_to(key, case=c)`), so one program builds them all.
 
 # %%
@@ -72,9 +70,8 @@ plots.show(fig, f"{FIGURES}/lab_case_starts.png", colors=48)
 # %% [markdown]
 # ## Stepping the lab
 # An action is three accelerations of the hand in [-1, 1] and a gripper command; one
-# `step` is one decision (`control_dt`). Here the hand starts at the Pull scene above and
-# is driven open-loop: accelerate along +x, brake, then close the gripper. The traces are
-# read from S (velocity, gripper opening) and from the reward the step returns.
+# `step` is one decision (`control_dt`). Here, from the Pull scene above, open-loop:
+# accelerate along +x, brake, close the gripper; traces from S and the step's reward.
 
 # %%
 step = jax.jit(env.step)
@@ -104,9 +101,9 @@ print(f"{len(plan)} decisions = {len(plan) * env.control_dt:.1f} s of simulated 
 # is no subtask id in S.
 #
 # Object and goal positions get noise before S is formed: per axis and observation,
-# Gaussian with sigma n/3 clipped to +-n (n in cm). The level is data of the reset, so
-# one compiled program steps the same scene (the Pick & Insert start above) once with
-# many noise keys at every level of the evaluation, and at level 0 for the truth.
+# Gaussian with sigma n/3 clipped to +-n (n in cm). The level is data of the reset: one
+# program steps the Pick & Insert start with many noise keys at every evaluation level,
+# and at 0 for the truth.
 
 # %%
 zero = jnp.zeros(env.action_size)
@@ -144,9 +141,9 @@ plots.show(fig, f"{FIGURES}/lab_noise.png")
 
 # %% [markdown]
 # ## The scripted expert plays a long-horizon case
-# `envs.lab.experts` acts on the noisy S only. It plays case `EXPERT_CASE` from its start
-# scene above to the end (or `EXPERT_DECISIONS` decisions); the frames are the start and the decisions at which
-# the scene's progress pointer (`info["subtask"]`) moved past a manipulation.
+# `envs.lab.experts` acts on the noisy S only. It plays case `EXPERT_CASE` to the end (or
+# `EXPERT_DECISIONS` decisions); frames: the start and each decision where the progress
+# pointer `info["subtask"]` moved past a manipulation.
 
 # %%
 expert = scripted_policy(lh_env)

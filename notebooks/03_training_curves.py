@@ -63,8 +63,7 @@ plots.show(fig, f"{FIGURES}/fig4_reward_curves.png", dpi=80, colors=32)  # octre
 # %% [markdown]
 # ## Fig. 4 in numbers
 # Per setting and method, the average over the chain of the windowed success rate of the
-# stochastic training policy (a successful episode's return above is mostly the success bonus:
-# the curves have one shape): at the end (each seed's last 5 logged points; the mean over
+# stochastic training policy: at the end (each seed's last 5 logged points; the mean over
 # seeds, [min, max]) and over the whole run (its mean: how early a method learns). Two runs of
 # one seed are both kept (skill model 2's GPU stage 1 ran on an H100 and an H200, not
 # bit-repeatable: "seeds 0,0").
@@ -101,9 +100,8 @@ else:
 # step counter starts again, so the curves are drawn against the steps summed over the
 # stages). Windowed return and success of the stochastic training policy (a step where
 # a call's run was resumed: its window of episodes starts again). The first two panels'
-# exports are the shipped skills, in hiker_jax/checkpoints/hiker/ (until 2026-12-24 in
-# gpu_skills/); the third is skill model 2's script run again on an H100 (issue 5's card),
-# its export in git history (git checkout 0c4274e -- results/h100-2026-12-24/skill2_timed/export_last).
+# exports are the shipped skills, in hiker_jax/checkpoints/hiker/; the third is skill model 2's
+# script run again on an H100, its export in git history (git checkout 0c4274e -- results/h100-2026-12-24/skill2_timed/export_last).
 
 # %%
 STAGED = {

@@ -300,8 +300,8 @@ def test_fig4_table_lists_the_runs_a_sweep_still_lacks():
     done = subprocess.run([sys.executable, str(ROOT / "experiments" / "fig4_table.py"), "--missing", str(
         ROOT / "results" / "gpu-2026-12-25" / "fig4_gpu.runs.json.gz")], capture_output=True, text=True, timeout=120)
     lines = done.stdout.splitlines()
-    assert len(lines) == 18 and 'bash experiments/fig4.sh skill2 "2" 9 dykan_0.2' in lines, done.stderr
-    assert lines[-1] == "49 runs missing" and not [x for x in lines if x.endswith((" mlp", " dykan_0.1"))]
+    assert len(lines) == 15 and 'bash experiments/fig4.sh skill2 "2" 9 dykan_0.2' in lines, done.stderr
+    assert lines[-1] == "40 runs missing" and not [x for x in lines if x.endswith((" mlp", "_0.1", "_0.05"))]
 
 
 def test_fig4_table_adds_the_end_evaluation_a_run_kept(tmp_path):
