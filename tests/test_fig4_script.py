@@ -15,10 +15,10 @@ POLICY = os.path.join(ROOT, "hiker_jax", "checkpoints", "hiker", "skill2")  # an
 RUN = os.path.join("runs", "fig4", "skill2_mlp_seed{}")
 
 
-def _fig4(env, *args):
+def _fig4(env, *args, path_first=()):
     """bash experiments/fig4.sh ARGS in the current directory on the CPU backend: its stdout."""
     env = {**os.environ, "BACKEND": "mujoco", "OUT": "out", "EVAL_EPISODES": "0", **env,
-           "PATH": os.path.dirname(sys.executable) + os.pathsep + os.environ["PATH"]}
+           "PATH": os.pathsep.join([*path_first, os.path.dirname(sys.executable), os.environ["PATH"]])}
     done = subprocess.run(["bash", os.path.join(ROOT, "experiments", "fig4.sh"), *args],
                           env=env, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
@@ -151,14 +151,22 @@ else:
     runs = [run.replace("{{seed}}", s) for s in args[args.index("--seeds") + 1:args.index("--out")]]
 for run in runs:
     seed = int(run.rsplit("_seed", 1)[1])
-    shutil.copytree({POLICY!r}, os.path.join(run, "export"))
+    if "--resume" in args:
+        shutil.copytree({POLICY!r}, os.path.join(run, "export"))
+    else:  # exported by fig4.sh (the slow stand-in below), one run after the other
+        os.makedirs(os.path.join(run, "checkpoints", "157"))
     leave_run_files()
     print(f"done: {{run}} (env steps 600320)")
 """)
     for seed in (2, 3):
         os.makedirs(os.path.join(RUN.format(seed), "checkpoints", "234"))
         open(os.path.join(RUN.format(seed), "train.log"), "w").write(f"done: {RUN.format(seed)} (env steps 300160)\nwall_s 50\n")
-    out = _fig4({"TOGETHER": "1", "TAR": "runs.tgz"}, "skill2", "0 1 2 3", "9", "mlp")
+    os.makedirs("bin")  # python3: `-m hiker_jax.policy_io` takes 1.5 s (an export), else the real one
+    with open(os.path.join("bin", "python3"), "w") as f:
+        f.write(f'#!/bin/sh\n[ "$2" = hiker_jax.policy_io ] && sleep 1.5 && cp -r {POLICY} "$6" && exit 0\n'
+                f'exec {sys.executable} "$@"\n')
+    os.chmod(os.path.join("bin", "python3"), 0o755)
+    out = _fig4({"TOGETHER": "1", "TAR": "runs.tgz"}, "skill2", "0 1 2 3", "9", "mlp", path_first=[os.path.abspath("bin")])
     assert out.count("s (seeds 0 1 together)") == 2 and out.count("s (seeds 2 3 together)") == 2, out
     assert "stopped short" not in out and "0 to train" not in out
     for seed in (0, 1, 2, 3):
