@@ -23,6 +23,7 @@ import dataclasses
 import gzip
 import json
 import os
+import re
 import sys
 from typing import Any, Mapping, Optional, Sequence
 
@@ -149,8 +150,8 @@ def pack_runs(paths: Sequence[str], out: str, note: str = "", merge: Sequence[st
     success columns plots.metric_prefix picks, 3 significant digits, NaN as null) into one
     gzipped JSON file `out` (named *.runs.json.gz so that `load_runs` finds it): the config
     entries all runs share once ("common"), each run's own ones beside its columns and the
-    last lines of its train.log (its wall time) and its end_eval where there are (28 runs of 469
-    iterations, logged every 10: 22 KB). `merge`: earlier bundles whose runs join these
+    last lines of its train.log (its wall time; "done:" lines without their metrics) and its
+    end_eval where there are (28 runs of 469 iterations, logged every 10: 22 KB). `merge`: earlier bundles whose runs join these
     (a sweep finished over several sessions; their notes, the commands, are kept after
     `note`, one a line), a run directory in `paths` replacing the
     bundled run of the same path. Runs are kept sorted by path. Returns the bundle. Raises
@@ -181,6 +182,8 @@ def pack_runs(paths: Sequence[str], out: str, note: str = "", merge: Sequence[st
         runs.extend(r for r in old_runs if r["path"] not in fresh)
         notes += [n for n in old_note.split("\n") if n and n not in notes]
     runs.sort(key=lambda r: r["path"])
+    for r in (r for r in runs if "log_tail" in r):  # a "done:" line's metrics: the columns' last row
+        r["log_tail"] = [re.sub(r"^(done: .*\(env steps \d+\)) \{.*\}$", r"\1", line) for line in r["log_tail"]]
     shared = {k: v for k, v in runs[0]["config"].items() if all(r["config"].get(k, ()) == v for r in runs)} if runs else {}
     for r in runs:
         r["config"] = {k: v for k, v in r["config"].items() if k not in shared}
@@ -330,12 +333,16 @@ def group_runs(runs: Sequence[RunLog]) -> dict[str, dict[str, list[RunLog]]]:
 
 
 def describe_groups(groups: Mapping[str, Mapping[str, Sequence[RunLog]]]) -> str:
-    """One line per (model, method): its seeds and run directories."""
+    """One line per (model, method): its seeds and run directories (a sweep's RUN_seed0,
+    RUN_seed1 as RUN_seed{0,1})."""
     lines = []
     for model, methods in groups.items():
         for method, runs in methods.items():
             seeds = ", ".join(str(r.seed) for r in runs)
             paths = [os.path.basename(r.path) if RUN_BUNDLE_SUFFIX in r.path else r.path for r in runs]
+            stems = {re.sub(r"_seed\d+$", "_seed", p) for p in paths}  # fig4.sh's names: said once
+            if len(stems) == 1 and len(paths) > 1 and (stem := stems.pop()).endswith("_seed"):
+                paths = [f"{stem}{{{','.join(p[len(stem):] for p in paths)}}}"]
             lines.append(f"{model}: {method}: {len(runs)} run(s), seed(s) {seeds}: {', '.join(paths)}")
     return "\n".join(lines)
 

@@ -58,7 +58,7 @@ if len(methods) == 1:
 
 # %%
 fig = plots.plot_training_curves(analysis.curve_groups(compared), metric="reward", ylabel="episode extrinsic return")
-plots.show(fig, f"{FIGURES}/fig4_reward_curves.png", dpi=80, colors=32)  # octree palette: a light band may not show
+plots.show(fig, f"{FIGURES}/fig4_reward_curves.png", dpi=76, colors=32)  # octree palette: a light band may not show
 
 # %% [markdown]
 # ## Fig. 4 in numbers

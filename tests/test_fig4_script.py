@@ -56,7 +56,7 @@ def test_fig4_script_skips_the_runs_of_an_earlier_bundle_and_packs_them_with_its
     analysis.pack_runs([RUN.format(0)], "earlier.runs.json.gz", note="call 1")
     shutil.rmtree(RUN.format(0))  # a new session: only the bundle is left
     with open(os.path.join(RUN.format(1), "train.log"), "w") as f:
-        f.write(f"done: {RUN.format(1)} (env steps 600320)\n")
+        f.write(f'done: {RUN.format(1)} (env steps 600320) {{"reward/mean": 9.0}}\nwall_s 7\n')
     # a run copied back from the GPU machine (TAR=): its policy in export/, no checkpoints/
     shutil.copytree(POLICY, os.path.join(RUN.format(1), "export"))
     os.makedirs(os.path.join(RUN.format(1), "tensorboard"))
@@ -72,6 +72,7 @@ def test_fig4_script_skips_the_runs_of_an_earlier_bundle_and_packs_them_with_its
     assert analysis.bundle_run_paths(bundle) == [RUN.format(s) for s in (0, 1)]
     packed = {r["path"]: r for r in analysis.read_bundle(bundle)[1]}
     assert packed[RUN.format(1)]["end_eval"]["episodes"] == 1
+    assert packed[RUN.format(1)]["log_tail"] == [f"done: {RUN.format(1)} (env steps 600320)", "wall_s 7"]  # metrics: columns
     with tarfile.open("runs.tgz") as tar:
         names = tar.getnames()
     assert f"{RUN.format(1)}/export/policy.msgpack" in names and f"{RUN.format(1)}/config.json" in names

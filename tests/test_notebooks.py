@@ -293,15 +293,15 @@ def test_fig4_table_lists_every_method_of_a_bundle_in_the_papers_order():
 
 
 def test_fig4_table_lists_the_runs_a_sweep_still_lacks():
-    """--missing over the GPU sweep: a fig4.sh command per variant left, its seeds left."""
+    """--missing over the GPU sweep: a fig4.sh command a variant left, its seeds left."""
     import subprocess
     import sys
 
     done = subprocess.run([sys.executable, str(ROOT / "experiments" / "fig4_table.py"), "--missing", str(
         ROOT / "results" / "gpu-2026-12-25" / "fig4_gpu.runs.json.gz")], capture_output=True, text=True, timeout=120)
     lines = done.stdout.splitlines()
-    assert len(lines) == 15 and 'bash experiments/fig4.sh skill2 "2" 9 dykan_0.2' in lines, done.stderr
-    assert lines[-1] == "40 runs missing" and not [x for x in lines if x.endswith((" mlp", "_0.1", "_0.05"))]
+    assert len(lines) == 11 and 'bash experiments/fig4.sh skill2 "0 1 2" 9 mlp_dyt' in lines, done.stderr
+    assert lines[-1] == "30 runs missing" and not [x for x in lines if "_0." in x or x.endswith((" mlp", "tic"))]
 
 
 def test_fig4_table_adds_the_end_evaluation_a_run_kept(tmp_path):
