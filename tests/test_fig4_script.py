@@ -72,6 +72,8 @@ def test_fig4_script_skips_the_runs_of_an_earlier_bundle_and_packs_them_with_its
     assert analysis.bundle_run_paths(bundle) == [RUN.format(s) for s in (0, 1)]
     packed = {r["path"]: r for r in analysis.read_bundle(bundle)[1]}
     assert packed[RUN.format(1)]["end_eval"]["episodes"] == 1
+    described = analysis.describe_groups(analysis.group_runs(analysis.load_runs([bundle])))
+    assert described.endswith(": 2 run(s), seed(s) 0, 1: skill2_mlp_seed{0,1}"), described  # named once
     assert packed[RUN.format(1)]["log_tail"] == [f"done: {RUN.format(1)} (env steps 600320)", "wall_s 7"]  # metrics: columns
     with tarfile.open("runs.tgz") as tar:
         names = tar.getnames()
