@@ -151,12 +151,12 @@ def pack_runs(paths: Sequence[str], out: str, note: str = "", merge: Sequence[st
     gzipped JSON file `out` (named *.runs.json.gz so that `load_runs` finds it): the config
     entries all runs share once ("common"), each run's own ones beside its columns and the
     last lines of its train.log (its wall time; "done:" lines without their metrics) and its
-    end_eval where there are (28 runs of 469 iterations, logged every 10: 22 KB). `merge`: earlier bundles whose runs join these
-    (a sweep finished over several sessions; their notes, the commands, are kept after
-    `note`, one a line), a run directory in `paths` replacing the
-    bundled run of the same path. Runs are kept sorted by path. Returns the bundle. Raises
-    ValueError for a path that is not a run directory, FileNotFoundError for a missing
-    bundle."""
+    end_eval where there are (28 runs of 469 iterations, logged every 10: 22 KB). `merge`:
+    earlier bundles whose runs join these (a sweep finished over several sessions; their
+    notes, the commands, are kept after `note`, one a line), a run directory in `paths`
+    replacing the bundled run of the same path. Runs are kept sorted by path. Returns the
+    bundle. Raises ValueError for a path that is not a run directory, FileNotFoundError for a
+    missing bundle."""
     if not out.endswith(RUN_BUNDLE_SUFFIX):
         raise ValueError(f"{out}: a run bundle's name ends with {RUN_BUNDLE_SUFFIX}")
     runs = []
@@ -340,9 +340,9 @@ def describe_groups(groups: Mapping[str, Mapping[str, Sequence[RunLog]]]) -> str
         for method, runs in methods.items():
             seeds = ", ".join(str(r.seed) for r in runs)
             paths = [os.path.basename(r.path) if RUN_BUNDLE_SUFFIX in r.path else r.path for r in runs]
-            stems = {re.sub(r"_seed\d+$", "_seed", p) for p in paths}  # fig4.sh's names: said once
-            if len(stems) == 1 and len(paths) > 1 and (stem := stems.pop()).endswith("_seed"):
-                paths = [f"{stem}{{{','.join(p[len(stem):] for p in paths)}}}"]
+            named = [re.fullmatch(r"(.*_seed)(\d+)", p) for p in paths]
+            if len(paths) > 1 and all(named) and len({m[1] for m in named}) == 1:  # fig4.sh's names: said once
+                paths = [f"{named[0][1]}{{{','.join(m[2] for m in named)}}}"]
             lines.append(f"{model}: {method}: {len(runs)} run(s), seed(s) {seeds}: {', '.join(paths)}")
     return "\n".join(lines)
 
