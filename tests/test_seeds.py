@@ -74,4 +74,3 @@ def test_a_nan_in_one_seed_stops_all_and_saves_the_others(kw, tmp_path):
     with pytest.raises(TrainingDiverged, match=r"s1: .*is nan at iteration 2 .*Saved the other runs at iteration 3 .*s0$"):
         train_seeds(run_dirs=dirs, resume=True, **kw)
     assert [checkpoint.Checkpointer(d).latest_step() for d in dirs] == [3, 2]
-
